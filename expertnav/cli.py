@@ -1,0 +1,248 @@
+"""`expertnav` command line. It only parses arguments and calls library functions."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def _floats(text: str) -> tuple[float, ...]:
+    try:
+        return tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+# ----------------------------------------------------------------------------- handlers
+def _run(a):
+    from expertnav.pipeline import main_job
+
+    main_job(out=a.out, quick=a.quick, seed=a.seed)
+
+
+def _drive(a):
+    from expertnav.env.drive import demo_drive
+
+    print(demo_drive(world=a.world, out=a.out, steps=a.steps, seed=a.seed))
+
+
+def _worlds_list(a):
+    from expertnav.worlds import list_worlds
+
+    print("\n".join(list_worlds()))
+
+
+def _worlds_show(a):
+    from expertnav.plotting import save_world_png
+
+    print(save_world_png(a.name, a.out))
+
+
+def _bench_sim(a):
+    from expertnav.bench.sim import run_sim_bench
+
+    res = run_sim_bench(seconds=a.seconds, include_irsim=not a.no_irsim)
+    print(json.dumps(res) if a.json else json.dumps(res, indent=2))
+
+
+def _bench_train(a):
+    from expertnav.bench.train import run_train_bench
+
+    res = run_train_bench(updates=a.updates, include_sb3=not a.no_sb3)
+    print(json.dumps(res) if a.json else json.dumps(res, indent=2))
+
+
+def _demos_collect(a):
+    from expertnav.demos.collect import collect
+
+    collect(expert=a.expert, world=a.world, n=a.n, seed=a.seed, out=a.out)
+
+
+def _demos_stats(a):
+    from expertnav.demos.stats import demo_stats
+
+    demo_stats(a.dir, png=a.png)
+
+
+def _demos_teleop(a):
+    from expertnav.demos.teleop import run_teleop
+
+    run_teleop(world=a.world, out=a.out, backend=a.backend, seed=a.seed, episodes=a.episodes)
+
+
+def _demos_import_bag(a):
+    from expertnav.demos.rosbag import import_bag
+
+    path = import_bag(a.bag, out=a.out, goal=a.goal, scan_topic=a.scan, odom_topic=a.odom, cmd_topic=a.cmd,
+                      world=a.world)
+    print(path)
+
+
+def _fit(a):
+    from expertnav.features import fit_command
+
+    fit_command(a.dir, out=a.out)
+
+
+def _train(a):
+    from expertnav.train import train_command
+
+    train_command(config=a.config, out=a.out, steps=a.steps, seed=a.seed, resume=a.resume, device=a.device)
+
+
+def _evaluate(a):
+    from expertnav.evaluate import evaluate_run
+
+    evaluate_run(a.run_dir, demos=a.demos, world=a.world, episodes=a.episodes)
+
+
+def _reproduce(a):
+    from expertnav.reproduce import reproduce
+
+    reproduce(out=a.out, seeds=a.seeds, budget=a.budget, backend=a.backend, quick=a.quick,
+              ray_address=a.ray_address, ddpg=a.ddpg)
+
+
+def _export(a):
+    from expertnav.export import export_onnx
+
+    print(export_onnx(a.run_dir, a.onnx))
+
+
+def _ros_run(a):
+    from expertnav.ros.node import run_node
+
+    run_node(policy=a.policy, rate=a.rate, stale_s=a.stale)
+
+
+# ----------------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="expertnav", description=__doc__)
+    sub = p.add_subparsers(dest="cmd", required=True)
+
+    s = sub.add_parser("run", help="the main job: demos -> fit -> train -> evaluate -> report")
+    s.add_argument("--out", default="runs/main")
+    s.add_argument("--quick", action="store_true", help="a tiny budget for a first look")
+    s.add_argument("--seed", type=int, default=0)
+    s.set_defaults(fn=_run)
+
+    s = sub.add_parser("drive", help="a short simulated drive with a go-to-goal controller; writes a PNG")
+    s.add_argument("--world", default="training_arena")
+    s.add_argument("--out", default="runs/drive.png")
+    s.add_argument("--steps", type=int, default=300)
+    s.add_argument("--seed", type=int, default=0)
+    s.set_defaults(fn=_drive)
+
+    w = sub.add_parser("worlds", help="list or draw the bundled worlds").add_subparsers(dest="sub", required=True)
+    s = w.add_parser("list")
+    s.set_defaults(fn=_worlds_list)
+    s = w.add_parser("show")
+    s.add_argument("name")
+    s.add_argument("--out", default=None)
+    s.set_defaults(fn=_worlds_show)
+
+    b = sub.add_parser("bench", help="benchmarks").add_subparsers(dest="sub", required=True)
+    s = b.add_parser("sim", help="env-steps/s: single, batched 16/64/256, IR-SIM")
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--seconds", type=float, default=3.0, help="time per measurement")
+    s.add_argument("--no-irsim", action="store_true")
+    s.set_defaults(fn=_bench_sim)
+    s = b.add_parser("train", help="updates/s at batch 42: ours, naive PyTorch, SB3")
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--updates", type=int, default=400)
+    s.add_argument("--no-sb3", action="store_true")
+    s.set_defaults(fn=_bench_train)
+
+    d = sub.add_parser("demos", help="expert demonstrations").add_subparsers(dest="sub", required=True)
+    s = d.add_parser("collect", help="record demonstrations of a scripted expert")
+    s.add_argument("--expert", default="scripted", choices=["scripted"])
+    s.add_argument("--world", default="expert_hall")
+    s.add_argument("--n", type=int, default=160)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", required=True)
+    s.set_defaults(fn=_demos_collect)
+    s = d.add_parser("stats", help="counts and a PNG of all trajectories")
+    s.add_argument("dir")
+    s.add_argument("--png", default=None, help="default: DIR/trajectories.png")
+    s.set_defaults(fn=_demos_stats)
+    s = d.add_parser("teleop", help="drive the robot yourself and record")
+    s.add_argument("--world", default="expert_hall")
+    s.add_argument("--out", required=True)
+    s.add_argument("--backend", default="auto", choices=["auto", "terminal", "window"])
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--episodes", type=int, default=0, help="stop after this many goals (0: until quit)")
+    s.set_defaults(fn=_demos_teleop)
+    s = d.add_parser("import-bag", help="convert a ROS 1/2 bag into a demonstration file")
+    s.add_argument("bag")
+    s.add_argument("--scan", default="/scan")
+    s.add_argument("--odom", default="/odom")
+    s.add_argument("--cmd", default="/cmd_vel")
+    s.add_argument("--goal", type=_floats, default=None, help="X,Y (default: the last odometry position)")
+    s.add_argument("--world", default="real", help="world name recorded in the header")
+    s.add_argument("--out", required=True)
+    s.set_defaults(fn=_demos_import_bag)
+
+    s = sub.add_parser("fit", help="fit o_v, o_w, phi_v, phi_w (eqs 6-9) from a demo folder")
+    s.add_argument("dir")
+    s.add_argument("--out", default="coefficients.yaml")
+    s.set_defaults(fn=_fit)
+
+    s = sub.add_parser("train", help="train TD3/DDPG")
+    s.add_argument("--config", default=None, help="YAML config (default: configs/ours_w_buffer.yaml)")
+    s.add_argument("--out", required=True)
+    s.add_argument("--steps", type=int, default=None)
+    s.add_argument("--seed", type=int, default=None)
+    s.add_argument("--resume", action="store_true")
+    s.add_argument("--device", default=None)
+    s.set_defaults(fn=_train)
+
+    s = sub.add_parser("evaluate", help="Tables 4-5 and Figures 4-5 for a run")
+    s.add_argument("run_dir")
+    s.add_argument("--demos", required=True)
+    s.add_argument("--world", default=None, help="world for the generalization run")
+    s.add_argument("--episodes", type=int, default=100)
+    s.set_defaults(fn=_evaluate)
+
+    s = sub.add_parser("reproduce", help="the paper's whole comparison")
+    s.add_argument("--out", required=True)
+    s.add_argument("--seeds", type=int, default=3)
+    s.add_argument("--budget", type=int, default=None, help="env steps per run")
+    s.add_argument("--backend", default="local", choices=["local", "ray"])
+    s.add_argument("--ray-address", default=None)
+    s.add_argument("--ddpg", action="store_true", help="also the DDPG variants")
+    s.add_argument("--quick", action="store_true")
+    s.set_defaults(fn=_reproduce)
+
+    s = sub.add_parser("export", help="export the actor to ONNX")
+    s.add_argument("run_dir")
+    s.add_argument("--onnx", required=True)
+    s.set_defaults(fn=_export)
+
+    r = sub.add_parser("ros", help="ROS bridge").add_subparsers(dest="sub", required=True)
+    s = r.add_parser("run", help="ROS 1 node: /scan, /odom, /move_base_simple/goal -> /cmd_vel")
+    s.add_argument("--policy", required=True)
+    s.add_argument("--rate", type=float, default=10.0)
+    s.add_argument("--stale", type=float, default=0.5, help="inputs older than this stop the robot, s")
+    s.set_defaults(fn=_ros_run)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from expertnav.config import ConfigError
+    from expertnav.worlds import WorldError
+
+    try:
+        args.fn(args)
+    except (ConfigError, WorldError, FileNotFoundError) as e:
+        print(f"expertnav: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("expertnav: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

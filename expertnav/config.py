@@ -1,0 +1,295 @@
+"""Typed configuration: dataclasses loaded from YAML with errors that name the file and the key.
+
+Every section is a dataclass with a docstring per field (CleanRL style). ``load_config(path)``
+returns a :class:`Config`; unknown keys and wrong types are refused, never ignored.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from pathlib import Path
+from typing import Any, Optional
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A configuration file or mapping that does not match the schema."""
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _coerce(value: Any, tp: Any, where: str) -> Any:
+    """Check ``value`` against the annotation ``tp`` and return it converted (int -> float ok)."""
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if tp is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for a in args:
+            if a is type(None):
+                continue
+            try:
+                return _coerce(value, a, where)
+            except ConfigError as e:
+                errors.append(str(e))
+        raise ConfigError(errors[0] if errors else f"{where}: unexpected value {value!r}")
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a mapping, got {type(value).__name__}")
+        return from_dict(tp, value, where)
+    if origin in (list, tuple):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(value) != len(args):
+                raise ConfigError(f"{where}: expected {len(args)} items, got {len(value)}")
+            return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+        inner = args[0] if args else Any
+        out = [_coerce(v, inner, f"{where}[{i}]") for i, v in enumerate(value)]
+        return tuple(out) if origin is tuple else out
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a mapping, got {value!r}")
+        kt, vt = args if args else (Any, Any)
+        return {_coerce(k, kt, where): _coerce(v, vt, f"{where}.{k}") for k, v in value.items()}
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    if isinstance(tp, type) and not isinstance(value, tp):
+        raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
+    return value
+
+
+def from_dict(cls: type, data: dict, where: str = "config") -> Any:
+    """Build dataclass ``cls`` from ``data``; refuse unknown keys; fill missing keys by default."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {unknown}; expected some of {sorted(names)}")
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        if f.name in data:
+            kwargs[f.name] = _coerce(data[f.name], hints[f.name], f"{where}.{f.name}")
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ConfigError(f"{where}: missing required key '{f.name}'")
+    obj = cls(**kwargs)
+    check = getattr(obj, "validate", None)
+    if check is not None:
+        try:
+            check()
+        except ValueError as e:
+            raise ConfigError(f"{where}: {e}") from None
+    return obj
+
+
+def to_dict(obj: Any) -> Any:
+    """Dataclass -> plain dict (tuples as lists) suitable for YAML/JSON."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: to_dict(v) for k, v in obj.items()}
+    return obj
+
+
+def read_yaml(path: str | Path) -> dict:
+    path = Path(path)
+    try:
+        with open(path) as f:
+            data = yaml.safe_load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{path}: not valid YAML: {e}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level")
+    return data
+
+
+def deep_update(base: dict, override: dict) -> dict:
+    """Return ``base`` updated recursively with ``override`` (neither is modified)."""
+    out = dict(base)
+    for k, v in override.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = deep_update(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# The sections. Each field's docstring is the string literal right below it.
+
+
+@dataclasses.dataclass
+class SimConfig:
+    """The batched simulator (SPEC: robot, time, state)."""
+
+    lidar_noise: float = 0.01
+    """Std of the Gaussian range noise, m."""
+    lidar_mode: str = "2d"
+    """'2d': one horizontal plane at ``mount_height``; '3d': 16-channel VLP-16-like (eq 19)."""
+    mount_height: float = 0.3
+    """Lidar height above the floor, m. In 2-D mode obstacles lower than this are not seen."""
+    max_steps: int = 500
+    """Truncation length of an episode, steps."""
+    backend: str = "numba"
+    """Ray-casting kernel: 'numba' (compiled, culls by angle) or 'numpy' (reference)."""
+
+    def validate(self) -> None:
+        if self.lidar_mode not in ("2d", "3d"):
+            raise ValueError(f"lidar_mode must be '2d' or '3d', got {self.lidar_mode!r}")
+        if self.backend not in ("numba", "numpy"):
+            raise ValueError(f"backend must be 'numba' or 'numpy', got {self.backend!r}")
+        if self.lidar_noise < 0 or self.mount_height <= 0 or self.max_steps <= 0:
+            raise ValueError("lidar_noise >= 0, mount_height > 0 and max_steps > 0 are required")
+
+
+@dataclasses.dataclass
+class EnvConfig:
+    """The training environment."""
+
+    world: str = "training_arena"
+    """World name (a YAML file under expertnav/worlds/) or a path to a world file."""
+    num_envs: int = 4
+    """Environments stepped together in one batch."""
+    goal_distance: Optional[tuple[float, float]] = None
+    """Start-goal distance range, m; None takes the world's own spawn.goal_distance."""
+    sim: SimConfig = dataclasses.field(default_factory=SimConfig)
+    """Simulator settings."""
+
+
+@dataclasses.dataclass
+class RewardConfig:
+    """The immediate reward (section 3.3, eqs 10-14, 18, 20-22)."""
+
+    name: str = "expert"
+    """Registry name: 'expert', 'hc', 'hc_obs', 'r1', 'r2' (see expertnav.rewards)."""
+    coefficients: Optional[str] = None
+    """coefficients.yaml written by `expertnav fit`; None uses the paper's Table 3 values."""
+    fit: str = "ratio_mean"
+    """Which fit of the coefficients file to use: 'ratio_mean' (eqs 6-9) or 'least_squares'."""
+    r_goal: float = 100.0
+    """r_g of eq 18."""
+    r_collision: float = -100.0
+    """r_c of eq 18."""
+
+
+@dataclasses.dataclass
+class AgentConfig:
+    """TD3 / DDPG hyper-parameters (section 4, SPEC: replay and training)."""
+
+    algo: str = "td3"
+    """'td3' or 'ddpg'."""
+    actor_lr: float = 1e-3
+    """Adam learning rate of the actor."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the critic(s)."""
+    discount: float = 0.99
+    """gamma."""
+    tau: float = 0.005
+    """Soft target update rate."""
+    policy_noise: float = 0.2
+    """Target policy smoothing noise std (actor space). TD3 only."""
+    noise_clip: float = 0.5
+    """Target policy smoothing noise clip (actor space). TD3 only."""
+    policy_delay: int = 2
+    """Actor and target updates every this many critic updates. TD3 only (DDPG: 1)."""
+    scale_inputs: bool = True
+    """Scale observations inside the network (lidar / 10, delta / 10, theta / pi)."""
+    device: str = "cpu"
+    """'cpu' or 'cuda'."""
+
+
+@dataclasses.dataclass
+class BufferConfig:
+    """The experience buffer H and the expert buffer E (section 4.2)."""
+
+    capacity: int = 1_000_000
+    """N_H, transitions kept in H (FIFO)."""
+    h_batch: int = 40
+    """Samples drawn from H per update."""
+    e_batch: int = 2
+    """Samples drawn from E per update; 0 is 'w/o buffer' (then h_batch is the whole batch)."""
+    demos: Optional[str] = None
+    """Folder of demonstration JSON files that fills E (required when e_batch > 0)."""
+
+
+@dataclasses.dataclass
+class TrainConfig:
+    """The training loop (section 5)."""
+
+    steps: int = 200_000
+    """Total environment steps (summed over the batch of environments)."""
+    seed: int = 0
+    """Seed of networks, exploration and environments."""
+    warmup_steps: int = 2_000
+    """Environment steps with uniformly random actions before learning starts."""
+    expl_noise_start: float = 0.5
+    """Gaussian exploration std at the start (actor space)."""
+    expl_noise_end: float = 0.1
+    """Exploration std after ``expl_noise_decay_steps``."""
+    expl_noise_decay_steps: int = 100_000
+    """Environment steps over which the exploration std decays linearly."""
+    updates_per_step: float = 1.0
+    """Gradient updates per environment step (update-to-data ratio)."""
+    log_every: int = 1_000
+    """Environment steps between metrics.jsonl records."""
+    checkpoint_every: int = 20_000
+    """Environment steps between checkpoints."""
+    eval_every: int = 0
+    """Environment steps between evaluations on fixed pairs during training (0: none)."""
+    eval_episodes: int = 100
+    """Start/goal pairs of each evaluation."""
+    eval_seed: int = 12345
+    """Seed of the evaluation pairs (fixed across methods and training seeds)."""
+    threads: int = 1
+    """torch.set_num_threads for the learner."""
+
+
+@dataclasses.dataclass
+class Config:
+    """A whole run: what `expertnav train --config` reads."""
+
+    env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
+    reward: RewardConfig = dataclasses.field(default_factory=RewardConfig)
+    agent: AgentConfig = dataclasses.field(default_factory=AgentConfig)
+    buffer: BufferConfig = dataclasses.field(default_factory=BufferConfig)
+    train: TrainConfig = dataclasses.field(default_factory=TrainConfig)
+
+
+def load_config(path: str | Path | None = None, overrides: dict | None = None) -> Config:
+    """Load a :class:`Config` from YAML (missing keys take defaults); errors name the file."""
+    data = read_yaml(path) if path is not None else {}
+    if overrides:
+        data = deep_update(data, overrides)
+    return from_dict(Config, data, where=str(path) if path is not None else "config")

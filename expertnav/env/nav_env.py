@@ -1,0 +1,111 @@
+"""NavEnv: one robot as a gymnasium.Env over a BatchSim of size 1."""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Optional
+
+import gymnasium as gym
+import numpy as np
+
+from expertnav.config import SimConfig
+from expertnav.constants import MAX_RANGE, OBS_DIM, R_COLLISION, R_GOAL, action_to_command
+from expertnav.sim import BatchSim, StepResult
+from expertnav.worlds import World
+
+RewardFn = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def sparse_reward(obs, vw, next_obs, goal, collision) -> np.ndarray:
+    """Eq 18 terminals with a zero immediate reward (the default until a reward is chosen)."""
+    return np.where(goal, R_GOAL, np.where(collision, R_COLLISION, 0.0))
+
+
+def observation_space() -> gym.spaces.Box:
+    low = np.array([0.0] * 20 + [0.0, -np.pi, 0.0, -1.0], dtype=np.float32)
+    high = np.array([MAX_RANGE] * 20 + [100.0, np.pi, 1.0, 1.0], dtype=np.float32)
+    return gym.spaces.Box(low, high, shape=(OBS_DIM,), dtype=np.float32)
+
+
+def action_space() -> gym.spaces.Box:
+    return gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+
+def end_reason(res: StepResult, k: int) -> Optional[str]:
+    if res.goal[k]:
+        return "goal"
+    if res.collision[k]:
+        return "collision"
+    if res.truncated[k]:
+        return "timeout"
+    return None
+
+
+def step_info(sim: BatchSim, res: StepResult, k: int) -> dict[str, Any]:
+    """info of env k: pose [x, y, yaw], l_min (m), executed (v, w), why the episode ended."""
+    return {"pose": res.pose[k].copy(), "l_min": float(res.l_min[k]), "v": float(res.vw[k, 0]),
+            "w": float(res.vw[k, 1]), "goal": sim.goal[k].copy(), "end": end_reason(res, k)}
+
+
+class NavEnv(gym.Env):
+    """Goal-reaching with lidar. Observation Box(24) float32 (20 bags, delta, theta, v_{t-1},
+    w_{t-1}); action Box(-1, 1, (2,)) mapped to v = (a0 + 1) / 2 m/s, w = a1 rad/s."""
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
+
+    def __init__(self, world: World | str = "training_arena", reward_fn: Optional[RewardFn] = None,
+                 render_mode: Optional[str] = None, sim_config: Optional[SimConfig] = None,
+                 goal_distance: Optional[tuple[float, float]] = None, **sim_kwargs):
+        cfg = sim_config or SimConfig(**sim_kwargs)
+        self.sim = BatchSim(world, 1, cfg, goal_distance=goal_distance)
+        self.reward_fn = reward_fn or sparse_reward
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self._trail: list[np.ndarray] = []
+        self._renderer = None
+        self._seeded = False
+
+    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        super().reset(seed=seed)
+        if seed is None and not self._seeded:
+            seed = int(self.np_random.integers(2**31))
+        options = options or {}
+        obs = self.sim.reset(seeds=None if seed is None else [seed],
+                             start=options.get("start"), goal=options.get("goal"))
+        self._seeded = True
+        self._trail = [self.sim.pose[0, :2].copy()]
+        info = {"pose": self.sim.pose[0].copy(), "l_min": float(self.sim.scan[0].min()), "goal": self.sim.goal[0].copy()}
+        if self.render_mode == "human":
+            self.render()
+        return obs[0].copy(), info
+
+    def step(self, action):
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(1, 2), -1.0, 1.0)
+        obs_prev = self.sim.obs.copy()
+        res = self.sim.step(action_to_command(a))
+        r = self.reward_fn(obs_prev, res.vw, res.obs, res.goal, res.collision)
+        self._trail.append(res.pose[0, :2].copy())
+        if self.render_mode == "human":
+            self.render()
+        return (res.obs[0].copy(), float(np.asarray(r).reshape(-1)[0]), bool(res.terminated[0]),
+                bool(res.truncated[0]), step_info(self.sim, res, 0))
+
+    def render(self):
+        from expertnav.env.render import Renderer
+
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            self._renderer = Renderer(self.sim.world)
+        frame = self._renderer.draw(self.sim, 0, np.asarray(self._trail))
+        if self.render_mode == "human":
+            self._renderer.show(frame)
+            return None
+        return frame
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

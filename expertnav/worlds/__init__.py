@@ -1,0 +1,275 @@
+"""Worlds described in YAML, one file per scenario (IR-SIM style).
+
+A world file::
+
+    name: training_arena
+    size: [12.0, 12.0]            # metres; the map spans [0, W] x [0, H]
+    boundary: {thickness: 0.2, height: 2.0}   # optional walls around the edge
+    obstacles:                    # static, each with a height (m, default 2.0)
+      - {type: wall, from: [x, y], to: [x, y], thickness: 0.15}
+      - {type: segment, from: [x, y], to: [x, y]}
+      - {type: box, center: [x, y], size: [w, h], yaw: 0.0}
+      - {type: circle, center: [x, y], radius: 0.3}
+      - {type: polygon, points: [[x, y], ...]}      # convex or concave
+    movers:                       # relocated to random free places at every episode reset
+      - {type: box, size: [0.5, 0.5], height: 0.5, count: 4}
+    spawn:
+      regions: [[xmin, ymin, xmax, ymax], ...]      # default: the whole map
+      clearance: 0.6              # min distance of start and goal to any obstacle, m
+      goal_distance: [1.5, 6.0]   # start-goal distance range, m
+    start: [x, y, yaw]            # optional fixed start (scenarios)
+    goal: [x, y]                  # optional fixed goal (scenarios)
+
+``load_world(name_or_path)`` validates the file and raises :class:`WorldError` naming the file,
+the key and what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any, Optional
+
+import yaml
+
+WORLDS_DIR = Path(__file__).parent
+SHAPES = ("wall", "segment", "box", "circle", "polygon")
+DEFAULT_HEIGHT = 2.0
+
+
+class WorldError(ValueError):
+    """A world file that does not match the schema."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Obstacle:
+    """One static obstacle. Only the fields of its ``type`` are used.
+
+    type: 'wall' | 'segment' | 'box' | 'circle' | 'polygon'
+    start, end: wall/segment end points, m. thickness: wall thickness, m (0 = segment).
+    center, size, yaw: box centre (m), [width, height] (m) and rotation (rad).
+    radius: circle radius, m. points: polygon vertices, m. height: obstacle height, m.
+    """
+
+    type: str
+    height: float = DEFAULT_HEIGHT
+    start: Optional[tuple[float, float]] = None
+    end: Optional[tuple[float, float]] = None
+    thickness: float = 0.0
+    center: Optional[tuple[float, float]] = None
+    size: Optional[tuple[float, float]] = None
+    yaw: float = 0.0
+    radius: float = 0.0
+    points: Optional[tuple[tuple[float, float], ...]] = None
+
+    def polygon(self) -> Optional[list[tuple[float, float]]]:
+        """Closed outline as a vertex list (box, thick wall, polygon); None for others."""
+        if self.type == "polygon":
+            return [tuple(p) for p in self.points]
+        if self.type == "box":
+            cx, cy = self.center
+            hw, hh = self.size[0] / 2, self.size[1] / 2
+            c, s = math.cos(self.yaw), math.sin(self.yaw)
+            return [(cx + c * x - s * y, cy + s * x + c * y) for x, y in ((-hw, -hh), (hw, -hh), (hw, hh), (-hw, hh))]
+        if self.type == "wall" and self.thickness > 0:
+            (x0, y0), (x1, y1) = self.start, self.end
+            length = math.hypot(x1 - x0, y1 - y0)
+            nx, ny = -(y1 - y0) / length * self.thickness / 2, (x1 - x0) / length * self.thickness / 2
+            return [(x0 + nx, y0 + ny), (x1 + nx, y1 + ny), (x1 - nx, y1 - ny), (x0 - nx, y0 - ny)]
+        return None
+
+
+@dataclasses.dataclass(frozen=True)
+class Mover:
+    """Objects (cubes) relocated to random free places at every reset (paper section 5.3)."""
+
+    type: str  # 'box' or 'circle'
+    size: tuple[float, float] = (0.5, 0.5)
+    radius: float = 0.25
+    height: float = 0.5
+    count: int = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class Spawn:
+    regions: Optional[tuple[tuple[float, float, float, float], ...]] = None
+    clearance: float = 0.6
+    goal_distance: tuple[float, float] = (1.5, 6.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class World:
+    name: str
+    size: tuple[float, float]
+    obstacles: tuple[Obstacle, ...]
+    movers: tuple[Mover, ...] = ()
+    spawn: Spawn = Spawn()
+    start: Optional[tuple[float, float, float]] = None
+    goal: Optional[tuple[float, float]] = None
+    source: str = "<memory>"
+
+    @property
+    def regions(self) -> tuple[tuple[float, float, float, float], ...]:
+        return self.spawn.regions or ((0.0, 0.0, float(self.size[0]), float(self.size[1])),)
+
+    def with_obstacles(self, extra: tuple[Obstacle, ...]) -> "World":
+        """A copy with ``extra`` static obstacles and no movers (e.g. a recorded cube layout)."""
+        return dataclasses.replace(self, obstacles=self.obstacles + tuple(extra), movers=())
+
+
+# ---------------------------------------------------------------------------------------------
+# loading and validation
+
+
+def _num(v: Any, where: str, positive: bool = False, nonneg: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise WorldError(f"{where}: expected a finite number, got {v!r}")
+    if positive and v <= 0:
+        raise WorldError(f"{where}: expected a positive number, got {v!r}")
+    if nonneg and v < 0:
+        raise WorldError(f"{where}: expected a number >= 0, got {v!r}")
+    return float(v)
+
+
+def _vec(v: Any, n: int, where: str, **kw) -> tuple[float, ...]:
+    if not isinstance(v, (list, tuple)) or len(v) != n:
+        raise WorldError(f"{where}: expected a list of {n} numbers, got {v!r}")
+    return tuple(_num(x, f"{where}[{i}]", **kw) for i, x in enumerate(v))
+
+
+def _keys(d: Any, allowed: set, required: set, where: str) -> None:
+    if not isinstance(d, dict):
+        raise WorldError(f"{where}: expected a mapping, got {d!r}")
+    unknown = set(d) - allowed
+    if unknown:
+        raise WorldError(f"{where}: unknown key(s) {sorted(unknown)}; expected some of {sorted(allowed)}")
+    missing = required - set(d)
+    if missing:
+        raise WorldError(f"{where}: missing key(s) {sorted(missing)}")
+
+
+_OBSTACLE_KEYS = {
+    "wall": ({"from", "to"}, {"thickness"}),
+    "segment": ({"from", "to"}, set()),
+    "box": ({"center", "size"}, {"yaw"}),
+    "circle": ({"center", "radius"}, set()),
+    "polygon": ({"points"}, set()),
+}
+
+
+def _obstacle(d: Any, where: str) -> Obstacle:
+    if not isinstance(d, dict) or "type" not in d:
+        raise WorldError(f"{where}: expected a mapping with a 'type' (one of {list(SHAPES)})")
+    t = d["type"]
+    if t not in _OBSTACLE_KEYS:
+        raise WorldError(f"{where}.type: expected one of {list(SHAPES)}, got {t!r}")
+    req, opt = _OBSTACLE_KEYS[t]
+    _keys(d, req | opt | {"type", "height", "name"}, req, where)
+    h = _num(d.get("height", DEFAULT_HEIGHT), f"{where}.height", positive=True)
+    if t in ("wall", "segment"):
+        a, b = _vec(d["from"], 2, f"{where}.from"), _vec(d["to"], 2, f"{where}.to")
+        if a == b:
+            raise WorldError(f"{where}: 'from' and 'to' are the same point")
+        th = _num(d.get("thickness", 0.15 if t == "wall" else 0.0), f"{where}.thickness", nonneg=True)
+        return Obstacle(type=t, height=h, start=a, end=b, thickness=th)
+    if t == "box":
+        return Obstacle(type=t, height=h, center=_vec(d["center"], 2, f"{where}.center"),
+                        size=_vec(d["size"], 2, f"{where}.size", positive=True),
+                        yaw=_num(d.get("yaw", 0.0), f"{where}.yaw"))
+    if t == "circle":
+        return Obstacle(type=t, height=h, center=_vec(d["center"], 2, f"{where}.center"),
+                        radius=_num(d["radius"], f"{where}.radius", positive=True))
+    pts = d["points"]
+    if not isinstance(pts, list) or len(pts) < 3:
+        raise WorldError(f"{where}.points: expected a list of at least 3 [x, y] points")
+    return Obstacle(type=t, height=h, points=tuple(_vec(p, 2, f"{where}.points[{i}]") for i, p in enumerate(pts)))
+
+
+def _mover(d: Any, where: str) -> Mover:
+    _keys(d, {"type", "size", "radius", "height", "count"}, {"type"}, where)
+    t = d["type"]
+    if t not in ("box", "circle"):
+        raise WorldError(f"{where}.type: expected 'box' or 'circle', got {t!r}")
+    count = d.get("count", 1)
+    if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+        raise WorldError(f"{where}.count: expected an integer >= 0, got {count!r}")
+    return Mover(type=t, size=_vec(d.get("size", [0.5, 0.5]), 2, f"{where}.size", positive=True),
+                 radius=_num(d.get("radius", 0.25), f"{where}.radius", positive=True),
+                 height=_num(d.get("height", 0.5), f"{where}.height", positive=True), count=count)
+
+
+def parse_world(data: Any, source: str = "<memory>") -> World:
+    """Validate a world mapping (as read from YAML) and build a :class:`World`."""
+    w = source
+    _keys(data, {"name", "size", "boundary", "obstacles", "movers", "spawn", "start", "goal", "description"},
+          {"name", "size"}, w)
+    if not isinstance(data["name"], str):
+        raise WorldError(f"{w}: name: expected a string")
+    size = _vec(data["size"], 2, f"{w}: size", positive=True)
+    obstacles = []
+    if data.get("boundary") is not None:
+        b = data["boundary"]
+        _keys(b, {"thickness", "height"}, set(), f"{w}: boundary")
+        th = _num(b.get("thickness", 0.2), f"{w}: boundary.thickness", positive=True)
+        h = _num(b.get("height", DEFAULT_HEIGHT), f"{w}: boundary.height", positive=True)
+        W, H = size
+        for a, c in (((0, 0), (W, 0)), ((W, 0), (W, H)), ((W, H), (0, H)), ((0, H), (0, 0))):
+            obstacles.append(Obstacle(type="wall", height=h, start=a, end=c, thickness=th))
+    obs_list = data.get("obstacles", []) or []
+    if not isinstance(obs_list, list):
+        raise WorldError(f"{w}: obstacles: expected a list")
+    obstacles += [_obstacle(o, f"{w}: obstacles[{i}]") for i, o in enumerate(obs_list)]
+    mv = data.get("movers", []) or []
+    if not isinstance(mv, list):
+        raise WorldError(f"{w}: movers: expected a list")
+    movers = tuple(_mover(m, f"{w}: movers[{i}]") for i, m in enumerate(mv))
+    sp = data.get("spawn", {}) or {}
+    _keys(sp, {"regions", "clearance", "goal_distance"}, set(), f"{w}: spawn")
+    regions = None
+    if sp.get("regions") is not None:
+        if not isinstance(sp["regions"], list) or not sp["regions"]:
+            raise WorldError(f"{w}: spawn.regions: expected a non-empty list of [xmin, ymin, xmax, ymax]")
+        regions = tuple(_vec(r, 4, f"{w}: spawn.regions[{i}]") for i, r in enumerate(sp["regions"]))
+        for i, r in enumerate(regions):
+            if r[2] <= r[0] or r[3] <= r[1]:
+                raise WorldError(f"{w}: spawn.regions[{i}]: expected xmin < xmax and ymin < ymax")
+    gd = _vec(sp.get("goal_distance", [1.5, 6.0]), 2, f"{w}: spawn.goal_distance", nonneg=True)
+    if gd[1] < gd[0]:
+        raise WorldError(f"{w}: spawn.goal_distance: expected [min, max] with min <= max")
+    spawn = Spawn(regions=regions, clearance=_num(sp.get("clearance", 0.6), f"{w}: spawn.clearance", nonneg=True),
+                  goal_distance=gd)
+    start = _vec(data["start"], 3, f"{w}: start") if data.get("start") is not None else None
+    goal = _vec(data["goal"], 2, f"{w}: goal") if data.get("goal") is not None else None
+    return World(name=data["name"], size=size, obstacles=tuple(obstacles), movers=movers, spawn=spawn,
+                 start=start, goal=goal, source=source)
+
+
+def world_path(name_or_path: str | Path) -> Path:
+    """Resolve a bundled world name ('training_arena', 'scenarios/corner_left') or a file path."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") and p.exists():
+        return p
+    cand = WORLDS_DIR / f"{name_or_path}.yaml"
+    if cand.exists():
+        return cand
+    raise WorldError(f"no world named {str(name_or_path)!r}: not a file, and not one of {list_worlds()}")
+
+
+def load_world(name_or_path: str | Path) -> World:
+    """Load and validate a world by bundled name or path."""
+    path = world_path(name_or_path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise WorldError(f"{path}: not valid YAML: {e}") from None
+    return parse_world(data, source=str(path))
+
+
+def list_worlds() -> list[str]:
+    """Names of the bundled worlds, scenarios included ('scenarios/...')."""
+    return sorted(str(p.relative_to(WORLDS_DIR).with_suffix("")) for p in WORLDS_DIR.rglob("*.yaml"))
+
+
+def scenario_names() -> list[str]:
+    return [n for n in list_worlds() if n.startswith("scenarios/")]
