@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 
@@ -113,7 +114,10 @@ def _export(a):
 def _ros_run(a):
     from expertnav.ros.node import run_node
 
-    run_node(policy=a.policy, rate=a.rate, stale_s=a.stale)
+    try:
+        run_node(policy=a.policy, rate=a.rate, stale_s=a.stale)
+    except ImportError as e:  # no rospy: say how to install it instead of a traceback
+        raise SystemExit(f"expertnav: error: {e}") from None
 
 
 # ----------------------------------------------------------------------------- parser
@@ -230,12 +234,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from expertnav.config import ConfigError
-    from expertnav.worlds import WorldError
-
     try:
         args.fn(args)
-    except (ConfigError, WorldError, FileNotFoundError) as e:
+    except (ValueError, OSError, RuntimeError) as e:  # bad input: a clear message, no traceback
+        if os.environ.get("EXPERTNAV_DEBUG"):
+            raise
         print(f"expertnav: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

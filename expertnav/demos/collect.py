@@ -1,0 +1,135 @@
+"""``expertnav demos collect``: record scripted-expert demonstrations between random start/goal pairs.
+
+Trajectory k (attempt a) resets the one-env simulator with ``world_seed = seed * 100000 + a``,
+which fixes the movers' layout, the start pose, the goal (drawn at the world's
+``spawn.goal_distance``, [1.5, 3.5] m in expert_hall) and the lidar noise; the expert's own noise
+is seeded from the same number. So a folder is deterministic for a seed, and each file's header
+seed reproduces its episode (``BatchSim.reset(seeds=[world_seed])``). Only trajectories that
+reach the goal are written (``demo_0000.json``, ...); collisions and timeouts are dropped and
+counted.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from expertnav.demos.io import write_demo
+from expertnav.demos.record import Recorder
+from expertnav.demos.scripted import ExpertParams, MapCache, ScriptedExpert
+from expertnav.sim import BatchSim
+from expertnav.worlds import load_world
+
+#: The paper's human expert (Table 5 "Expert" column; 160 files, 6448 samples in section 5.2).
+PAPER_EXPERT = {"files": 160, "samples": 6448, "mean_v": 0.59, "mean_abs_w": 0.52}
+SEED_STRIDE = 100_000
+_DEMO_RE = re.compile(r"^demo_(\d+)\.json$")
+
+
+def demo_name(i: int) -> str:
+    """File name of the i-th demonstration of a folder."""
+    return f"demo_{i:04d}.json"
+
+
+def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, seed: int = 0,
+            out: str | Path = "demos", params: Optional[ExpertParams] = None, progress: bool = True,
+            max_attempts: Optional[int] = None, verbose: bool = True) -> dict:
+    """Write ``n`` kept trajectories of the scripted expert to ``out`` and return the stats:
+    files, samples, mean_len (samples per file), mean_v (m/s), mean_abs_w (rad/s), sd_v, sd_abs_w,
+    dropped (with ``drop_reasons``), attempts, seconds, paper (the paper's numbers), paths.
+
+    Existing ``demo_NNNN.json`` with N < n are overwritten; a folder holding other demo files
+    (from a bigger earlier run) is refused, so that two runs never mix.
+    """
+    if expert != "scripted":
+        raise ValueError(f"unknown expert {expert!r}; only 'scripted' is available (humans use 'demos teleop')")
+    if n < 0:
+        raise ValueError(f"n must be >= 0, got {n}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    stale = sorted(p.name for p in out.glob("demo_*.json") if (m := _DEMO_RE.match(p.name)) and int(m.group(1)) >= n)
+    if stale:
+        raise FileExistsError(f"{out} already holds {len(stale)} demonstration file(s) beyond this run's {n} "
+                              f"({stale[0]}, ...); use an empty folder")
+    t0 = time.perf_counter()
+    w = load_world(world)
+    sim = BatchSim(w, num_envs=1)
+    drv = ScriptedExpert(w, params, cache=MapCache())
+    max_attempts = max_attempts if max_attempts is not None else 3 * n + 20
+    rec: Optional[Recorder] = None
+    paths: list[Path] = []
+    reasons = {"collision": 0, "timeout": 0, "no_path": 0}
+    vs, ws = [], []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, desc=f"demos {w.name}", unit="traj", leave=False)
+    attempt = 0
+    try:
+        while len(paths) < n:
+            if attempt >= max_attempts:
+                raise RuntimeError(f"only {len(paths)} of {n} trajectories reached the goal in {attempt} attempts "
+                                   f"(dropped: {reasons})")
+            ws_seed = seed * SEED_STRIDE + attempt
+            attempt += 1
+            sim.reset(seeds=[ws_seed])
+            if rec is None:
+                rec = Recorder(sim, source="scripted", world=str(world), world_seed=ws_seed)
+            else:
+                rec.begin(ws_seed)
+            noise_seed = int(np.random.SeedSequence([ws_seed, 1]).generate_state(1)[0])
+            if not drv.reset(rec.start, rec.goal, sim.layout(0), seed=noise_seed):
+                reasons["no_path"] += 1
+                continue
+            while rec.outcome is None:
+                rec.step(drv.act(rec.state()))
+            if rec.outcome != "goal":
+                reasons[rec.outcome] += 1
+                continue
+            demo = rec.demo(meta={"expert": "scripted", "params": vars(drv.p).copy()})
+            a = rec.arrays()
+            vs.append(a["v"])
+            ws.append(np.abs(a["w"]))
+            paths.append(write_demo(demo, out / demo_name(len(paths))))
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    v = np.concatenate(vs) if vs else np.zeros(0)
+    aw = np.concatenate(ws) if ws else np.zeros(0)
+    samples = int(v.size)
+    stats = {
+        "files": len(paths), "samples": samples, "mean_len": samples / max(len(paths), 1),
+        "mean_v": float(v.mean()) if samples else 0.0, "sd_v": float(v.std()) if samples else 0.0,
+        "mean_abs_w": float(aw.mean()) if samples else 0.0, "sd_abs_w": float(aw.std()) if samples else 0.0,
+        "dropped": sum(reasons.values()), "drop_reasons": reasons, "attempts": attempt,
+        "seconds": time.perf_counter() - t0, "paper": dict(PAPER_EXPERT), "out": str(out),
+        "paths": [str(p) for p in paths],
+    }
+    if verbose:
+        print(format_stats(stats))
+    return stats
+
+
+def format_stats(s: dict) -> str:
+    """The summary printed by :func:`collect`: ours next to the paper's human expert."""
+    p = s["paper"]
+    r = s["drop_reasons"]
+    return "\n".join([
+        f"wrote {s['files']} files to {s['out']} in {s['seconds']:.1f} s "
+        f"(dropped {s['dropped']} of {s['attempts']} attempts: {r['collision']} collision, "
+        f"{r['timeout']} timeout, {r['no_path']} no path)",
+        f"{'':12s}{'ours':>10s}{'paper':>10s}",
+        f"{'files':12s}{s['files']:>10d}{p['files']:>10d}",
+        f"{'samples':12s}{s['samples']:>10d}{p['samples']:>10d}",
+        f"{'mean length':12s}{s['mean_len']:>10.1f}{p['samples'] / p['files']:>10.1f}",
+        f"{'mean v':12s}{s['mean_v']:>10.3f}{p['mean_v']:>10.2f}   m/s (S.D. {s['sd_v']:.2f}; paper 0.31)",
+        f"{'mean |w|':12s}{s['mean_abs_w']:>10.3f}{p['mean_abs_w']:>10.2f}   rad/s "
+        f"(S.D. {s['sd_abs_w']:.2f}; paper 0.32)",
+    ])

@@ -1,0 +1,143 @@
+"""Convert a real robot's ROS bag into a demonstration file (``source: rosbag``).
+
+Reads a ROS 1 bag (``.bag``) or a ROS 2 bag (its folder, a ``.db3`` or an ``.mcap`` file) with
+the `rosbags <https://gitlab.com/ternaris/rosbags>`_ package (no ROS install needed). Topics:
+``sensor_msgs/LaserScan`` (scan), ``nav_msgs/Odometry`` (pose) and ``geometry_msgs/Twist`` or
+``TwistStamped`` (the executed command). See ``docs/demos.md`` for the conventions:
+
+- Time base: the bag's record (receive) timestamps, the same clock for all three topics.
+- Resampling at dt = 0.1 s by zero-order hold: tick k is at t0 + k dt, where t0 is the first
+  time all three topics have a message; each tick takes the latest message of each topic at or
+  before it. Ticks run to the last time all three topics still have messages (the earliest of
+  the three last-message times).
+- Scans are binned to the simulator's 180 x 1 deg beams by :func:`expertnav.scan.bin_scan`.
+- The goal defaults to the last odometry position. The trajectory is cut where delta first drops
+  below eta_delta = 0.3 m: that tick is left out, so the last sample is the state whose command
+  reached the goal (as in simulated demos, :mod:`expertnav.demos.record`); the state of that
+  tick is kept in ``meta["final"]`` (pose, scan, lidar, l_min, delta, theta).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+
+from expertnav.constants import DT, ETA_DELTA
+from expertnav.demos.io import write_demo
+from expertnav.demos.schema import Demo, DemoError
+from expertnav.scan import bin_scan
+
+_DT_NS = int(round(DT * 1e9))
+
+
+def _yaw(q) -> float:
+    """Yaw (rad) of a geometry_msgs/Quaternion."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def _twist(msg):
+    """A Twist from Twist or TwistStamped."""
+    return msg.twist if hasattr(msg, "twist") and not hasattr(msg, "linear") else msg
+
+
+def read_bag(bag: str | Path, scan_topic: str = "/scan", odom_topic: str = "/odom",
+             cmd_topic: str = "/cmd_vel") -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Read the three topics: ``{"scan": (t_ns (S,), scans (S,180)), "odom": (t_ns, (O,3) x y yaw),
+    "cmd": (t_ns, (C,2) v w)}`` sorted by record time. Raises DemoError for missing topics."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    bag = Path(bag)
+    if not bag.exists():
+        raise FileNotFoundError(f"bag {bag} does not exist")
+    store = Stores.ROS1_NOETIC if bag.suffix == ".bag" else Stores.ROS2_HUMBLE
+    topics = {"scan": scan_topic, "odom": odom_topic, "cmd": cmd_topic}
+    data: dict[str, tuple[list, list]] = {k: ([], []) for k in topics}
+    with AnyReader([bag], default_typestore=get_typestore(store)) as reader:
+        present = {c.topic for c in reader.connections}
+        missing = [f"{k} topic {t!r}" for k, t in topics.items() if t not in present]
+        if missing:
+            raise DemoError(f"{bag}: missing {', '.join(missing)}; the bag has {sorted(present)}", path=bag)
+        by_topic = {t: k for k, t in topics.items()}
+        conns = [c for c in reader.connections if c.topic in by_topic]
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            kind = by_topic[conn.topic]
+            msg = reader.deserialize(raw, conn.msgtype)
+            if kind == "scan":
+                try:
+                    val = bin_scan(np.asarray(msg.ranges), msg.angle_min, msg.angle_increment,
+                                   range_max=msg.range_max, range_min=msg.range_min)
+                except ValueError:
+                    continue  # a scan without a single valid front reading: the held one stays
+            elif kind == "odom":
+                p = msg.pose.pose
+                val = np.array([p.position.x, p.position.y, _yaw(p.orientation)])
+            else:
+                tw = _twist(msg)
+                val = np.array([tw.linear.x, tw.angular.z])
+            data[kind][0].append(int(t_ns))
+            data[kind][1].append(val)
+    out = {}
+    for k, (ts, vals) in data.items():
+        if not ts:
+            raise DemoError(f"{bag}: no usable message on {k} topic {topics[k]!r}", path=bag)
+        t = np.asarray(ts, dtype=np.int64)
+        order = np.argsort(t, kind="stable")
+        out[k] = (t[order], np.asarray(vals, dtype=np.float64)[order])
+    return out
+
+
+def resample(streams: dict[str, tuple[np.ndarray, np.ndarray]], dt_ns: int = _DT_NS) -> dict[str, np.ndarray]:
+    """Zero-order hold of each stream at ticks t0 + k dt_ns (t0 = first time all have a message).
+
+    Returns ``{"t_ns": (T,), "scan": (T,180), "odom": (T,3), "cmd": (T,2)}``.
+    """
+    t0 = max(int(t[0]) for t, _ in streams.values())
+    t1 = min(int(t[-1]) for t, _ in streams.values())
+    ticks = t0 + np.arange((t1 - t0) // dt_ns + 1, dtype=np.int64) * dt_ns
+    out: dict[str, np.ndarray] = {"t_ns": ticks}
+    for k, (t, vals) in streams.items():
+        idx = np.searchsorted(t, ticks, side="right") - 1
+        out[k] = vals[idx]
+    return out
+
+
+def import_bag(bag: str | Path, out: str | Path, goal: Optional[Sequence[float]] = None, scan_topic: str = "/scan",
+               odom_topic: str = "/odom", cmd_topic: str = "/cmd_vel", world: str = "real") -> Path:
+    """Convert ``bag`` into one demonstration JSON file and return its path.
+
+    ``out``: a ``.json`` file path, or a folder (the file is then ``<bag name>.json`` in it).
+    ``goal``: [x, y] in the odometry frame, m (default: the last odometry position).
+    """
+    bag = Path(bag)
+    streams = read_bag(bag, scan_topic=scan_topic, odom_topic=odom_topic, cmd_topic=cmd_topic)
+    if goal is None:
+        goal = streams["odom"][1][-1, :2]
+    goal_a = np.asarray(goal, dtype=np.float64).reshape(-1)
+    if goal_a.size != 2 or not np.isfinite(goal_a).all():
+        raise DemoError(f"{bag}: goal must be two finite numbers X,Y, got {goal!r}", path=bag)
+    r = resample(streams)
+    pose = r["odom"]
+    delta = np.hypot(goal_a[0] - pose[:, 0], goal_a[1] - pose[:, 1])
+    reached = np.flatnonzero(delta < ETA_DELTA)
+    if reached.size == 0:
+        raise DemoError(f"{bag}: the robot never comes within {ETA_DELTA} m of the goal {goal_a.tolist()} "
+                        f"(closest {delta.min():.3f} m)", path=bag)
+    n = int(reached[0])
+    if n == 0:
+        raise DemoError(f"{bag}: the robot starts within {ETA_DELTA} m of the goal {goal_a.tolist()}; "
+                        "nothing to record (give --goal X,Y)", path=bag)
+    final = Demo.from_arrays(world=world, source="rosbag", goal=goal_a, pose=pose[n:n + 1], scan=r["scan"][n:n + 1],
+                             v=r["cmd"][n:n + 1, 0], w=r["cmd"][n:n + 1, 1]).samples[0].to_dict()
+    meta = {"bag": bag.name, "topics": {"scan": scan_topic, "odom": odom_topic, "cmd": cmd_topic},
+            "t0_ns": int(r["t_ns"][0]), "time_base": "bag record time", "resampling": "zero-order hold",
+            "final": {k: final[k] for k in ("pose", "scan", "lidar", "l_min", "delta", "theta")}}
+    demo = Demo.from_arrays(world=world, source="rosbag", goal=goal_a, pose=pose[:n], scan=r["scan"][:n],
+                            v=r["cmd"][:n, 0], w=r["cmd"][:n, 1], world_seed=None, layout=(),
+                            t=np.arange(n) * DT, dt=DT, meta=meta)
+    out = Path(out)
+    path = out if out.suffix == ".json" else out / f"{bag.stem if bag.is_file() else bag.name}.json"
+    return write_demo(demo, path)

@@ -1,0 +1,187 @@
+"""ROS bag import: synthetic ROS 1 and ROS 2 bags written with rosbags itself.
+
+The robot drives straight at 0.5 m/s along heading psi towards a wall; odometry at 20 Hz, scans
+and commands at 10 Hz with different phases, so resampling, binning and the goal cut are checked.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+
+from expertnav.demos import DemoError, load_demo  # noqa: E402
+from expertnav.demos.rosbag import import_bag  # noqa: E402
+
+BASE_NS = 1_700_000_000 * 10**9
+PSI, X0, Y0, SPEED, WALL = 0.3, 1.0, 2.0, 0.5, 4.5  # heading rad, start m, m/s, wall distance m
+RANGE_MAX = 8.0
+ANGLE_MIN = -math.pi + math.radians(0.25)  # readings at -179.75 + 0.5 i deg: two per 1-deg bin
+INC = math.radians(0.5)
+NAN_BIN = 100  # both readings of this bin are NaN
+
+
+def ms(x: float) -> int:
+    return BASE_NS + int(round(x * 1e9))
+
+
+def raw_ranges(s: float) -> np.ndarray:
+    """The 720 raw readings (float32) with the robot s metres along its path."""
+    a = ANGLE_MIN + np.arange(720) * INC
+    with np.errstate(divide="ignore"):
+        r = np.where(np.cos(a) > 1e-9, (WALL - s) / np.cos(a), np.inf)
+    r[r > RANGE_MAX] = np.inf  # no return (REP 117)
+    r[180 + 2 * NAN_BIN: 182 + 2 * NAN_BIN] = np.nan
+    return r.astype(np.float32)
+
+
+def expected_bins(s: float) -> np.ndarray:
+    r = raw_ranges(s).astype(np.float64)
+    r[np.isposinf(r)] = 10.0
+    pairs = r[180:540].reshape(180, 2)  # bin k: readings 180 + 2k, 181 + 2k
+    out = np.nanmin(np.where(np.isnan(pairs), np.inf, pairs), axis=1)
+    out[NAN_BIN] = min(out[NAN_BIN - 1], out[NAN_BIN + 1])
+    return np.minimum(out, 10.0)
+
+
+def _messages(ts, ros1: bool):
+    """(topic, msgtype, time_ns, message) sorted by time for a 6 s drive."""
+    T = ts.types
+    Time = T["builtin_interfaces/msg/Time"]
+
+    def header(t_ns, frame):
+        stamp = Time(sec=t_ns // 10**9, nanosec=t_ns % 10**9)
+        if ros1:
+            return T["std_msgs/msg/Header"](seq=0, stamp=stamp, frame_id=frame)
+        return T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame)
+
+    V3, Q = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
+    out = []
+    for i in range(121):  # odometry 20 Hz, 0.00 .. 6.00 s
+        t = 0.05 * i
+        s = SPEED * t
+        pose = T["geometry_msgs/msg/Pose"](
+            position=T["geometry_msgs/msg/Point"](x=X0 + s * math.cos(PSI), y=Y0 + s * math.sin(PSI), z=0.0),
+            orientation=Q(x=0.0, y=0.0, z=math.sin(PSI / 2), w=math.cos(PSI / 2)))
+        tw = T["geometry_msgs/msg/Twist"](linear=V3(x=SPEED, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=0.0))
+        msg = T["nav_msgs/msg/Odometry"](
+            header=header(ms(t), "odom"), child_frame_id="base_link",
+            pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+            twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=tw, covariance=np.zeros(36)))
+        out.append(("/odom", "nav_msgs/msg/Odometry", ms(t), msg))
+    for j in range(60):  # scans 10 Hz at 0.05 + 0.1 j
+        t = 0.05 + 0.1 * j
+        msg = T["sensor_msgs/msg/LaserScan"](
+            header=header(ms(t), "laser"), angle_min=ANGLE_MIN, angle_max=ANGLE_MIN + 719 * INC, angle_increment=INC,
+            time_increment=0.0, scan_time=0.1, range_min=0.05, range_max=RANGE_MAX,
+            ranges=raw_ranges(SPEED * t), intensities=np.zeros(0, dtype=np.float32))
+        out.append(("/scan", "sensor_msgs/msg/LaserScan", ms(t), msg))
+    for j in range(60):  # commands 10 Hz at 0.02 + 0.1 j; w_j = 0.01 j marks which one was held
+        t = 0.02 + 0.1 * j
+        tw = T["geometry_msgs/msg/Twist"](linear=V3(x=SPEED, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=0.01 * j))
+        if ros1:
+            out.append(("/cmd_vel", "geometry_msgs/msg/Twist", ms(t), tw))
+        else:  # ROS 2 (e.g. Nav2 on Jazzy) may publish TwistStamped
+            out.append(("/cmd_vel", "geometry_msgs/msg/TwistStamped", ms(t),
+                        T["geometry_msgs/msg/TwistStamped"](header=header(ms(t), "base_link"), twist=tw)))
+    return sorted(out, key=lambda m: m[2])
+
+
+def write_ros1(path):
+    from rosbags.rosbag1 import Writer
+
+    ts = get_typestore(Stores.ROS1_NOETIC)
+    with Writer(path) as w:
+        conns = {}
+        for topic, typ, t, msg in _messages(ts, ros1=True):
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, typ, typestore=ts)
+            w.write(conns[topic], t, ts.serialize_ros1(msg, typ))
+    return path
+
+
+def write_ros2(path, mcap=False):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    plugin = StoragePlugin.MCAP if mcap else StoragePlugin.SQLITE3
+    with Writer(path, version=9, storage_plugin=plugin) as w:
+        conns = {}
+        for topic, typ, t, msg in _messages(ts, ros1=False):
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, typ, typestore=ts)
+            w.write(conns[topic], t, ts.serialize_cdr(msg, typ))
+    return path
+
+
+def check_demo(path, n_expected=54):
+    demo = load_demo(path)  # validates
+    a = demo.arrays()
+    n = len(demo)
+    assert n == n_expected
+    assert demo.source == "rosbag" and demo.world == "real" and demo.world_seed is None and demo.layout == []
+    assert demo.dt == 0.1
+    np.testing.assert_allclose(np.diff(a["t"]), 0.1, atol=1e-12)
+    k = np.arange(n)
+    s = SPEED * (0.05 + 0.1 * k)  # tick k is at 0.05 + 0.1 k s: odometry held exactly there
+    np.testing.assert_allclose(a["pose"][:, 0], X0 + s * math.cos(PSI), atol=1e-9)
+    np.testing.assert_allclose(a["pose"][:, 1], Y0 + s * math.sin(PSI), atol=1e-9)
+    np.testing.assert_allclose(a["pose"][:, 2], PSI, atol=1e-9)
+    np.testing.assert_allclose(a["v"], SPEED)
+    np.testing.assert_allclose(a["w"], 0.01 * k, atol=1e-12)  # the command sent 0.03 s before the tick
+    assert demo.start == pytest.approx(tuple(a["pose"][0]))
+    goal = np.array([X0 + 3.0 * math.cos(PSI), Y0 + 3.0 * math.sin(PSI)])  # last odometry position
+    np.testing.assert_allclose(demo.goal, goal, atol=1e-9)
+    assert a["delta"][-1] >= 0.3 and SPEED * (0.05 + 0.1 * n) > 2.7  # the next tick is within 0.3 m
+    np.testing.assert_allclose(a["theta"], 0.0, atol=1e-6)
+    for i in (0, 17, n - 1):
+        np.testing.assert_allclose(a["scan"][i], expected_bins(s[i]), rtol=1e-6)
+    ahead = (WALL - s) / math.cos(math.radians(0.25))  # the nearest readings: +-0.25 deg
+    assert a["scan"][0, 0] == 10.0 and a["scan"][0, 90] == pytest.approx(ahead[0], rel=1e-6)
+    np.testing.assert_allclose(a["lidar"], a["scan"].reshape(n, 20, 9).min(axis=2))
+    np.testing.assert_allclose(a["l_min"], ahead, rtol=1e-6)
+    return demo
+
+
+def test_ros1_bag(tmp_path):
+    bag = write_ros1(tmp_path / "drive.bag")
+    out = import_bag(bag, out=tmp_path / "demos")
+    assert out == tmp_path / "demos" / "drive.json"
+    demo = check_demo(out)
+    assert demo.meta["topics"] == {"scan": "/scan", "odom": "/odom", "cmd": "/cmd_vel"}
+    final = demo.meta["final"]  # the state at the cut tick (k = 54), which the last command reached
+    assert final["delta"] < 0.3
+    assert final["pose"][0] == pytest.approx(X0 + SPEED * (0.05 + 5.4) * math.cos(PSI))
+    np.testing.assert_allclose(final["scan"], expected_bins(SPEED * 5.45), rtol=1e-6)
+
+
+def test_ros2_bag_folder_db3_and_mcap(tmp_path):
+    bag = write_ros2(tmp_path / "drive2")
+    check_demo(import_bag(bag, out=tmp_path / "a.json"))
+    db3 = next(bag.glob("*.db3"))
+    check_demo(import_bag(db3, out=tmp_path / "b.json"))
+    mbag = write_ros2(tmp_path / "drive3", mcap=True)
+    check_demo(import_bag(next(mbag.glob("*.mcap")), out=tmp_path / "c.json"))
+    assert load_demo(tmp_path / "a.json").samples == load_demo(tmp_path / "c.json").samples
+
+
+def test_goal_option_topics_and_errors(tmp_path):
+    bag = write_ros1(tmp_path / "drive.bag")
+    # a goal 1.5 m along the path: reached when s > 1.2 -> ticks k with 0.025 + 0.05 k <= 1.2 kept
+    g = (X0 + 1.5 * math.cos(PSI), Y0 + 1.5 * math.sin(PSI))
+    demo = load_demo(import_bag(bag, out=tmp_path / "g.json", goal=g))
+    assert len(demo) == 24 and demo.goal == pytest.approx(g)
+    with pytest.raises(DemoError, match=r"missing scan topic '/laser'.*'/cmd_vel'"):
+        import_bag(bag, out=tmp_path / "x.json", scan_topic="/laser")
+    with pytest.raises(DemoError, match="never comes within 0.3 m"):
+        import_bag(bag, out=tmp_path / "x.json", goal=(100.0, 100.0))
+    with pytest.raises(DemoError, match="starts within"):
+        import_bag(bag, out=tmp_path / "x.json", goal=(X0, Y0))
+    with pytest.raises(FileNotFoundError):
+        import_bag(tmp_path / "none.bag", out=tmp_path / "x.json")
+    assert not (tmp_path / "x.json").exists()
