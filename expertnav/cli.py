@@ -102,7 +102,7 @@ def _reproduce(a):
     from expertnav.reproduce import reproduce
 
     reproduce(out=a.out, seeds=a.seeds, budget=a.budget, backend=a.backend, quick=a.quick,
-              ray_address=a.ray_address, ddpg=a.ddpg)
+              ray_address=a.ray_address, ddpg=a.ddpg, peer=a.peer, workers=a.workers)
 
 
 def _export(a):
@@ -215,6 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--backend", default="local", choices=["local", "ray"])
     s.add_argument("--ray-address", default=None)
     s.add_argument("--ddpg", action="store_true", help="also the DDPG variants")
+    s.add_argument("--peer", action="store_true", help="also Stable-Baselines3's TD3 on hc_obs (a benchmark)")
+    s.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
     s.add_argument("--quick", action="store_true")
     s.set_defaults(fn=_reproduce)
 

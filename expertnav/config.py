@@ -254,6 +254,9 @@ class TrainConfig:
     """Seed of networks, exploration and environments."""
     warmup_steps: int = 2_000
     """Environment steps with uniformly random actions before learning starts."""
+    warmup_policy: str = "random"
+    """Actions during warm-up: 'random' (uniform in [-1, 1]^2) or 'go_to_goal' (the hand-written
+    controller of expertnav.controllers plus the exploration noise)."""
     expl_noise_start: float = 0.5
     """Gaussian exploration std at the start (actor space)."""
     expl_noise_end: float = 0.1
@@ -266,6 +269,11 @@ class TrainConfig:
     """Environment steps between metrics.jsonl records."""
     checkpoint_every: int = 20_000
     """Environment steps between checkpoints."""
+    curriculum_steps: int = 0
+    """Environment steps over which the goal-distance range widens from ``curriculum_start`` to
+    the env's range (the author's code widens the goal range as training goes); 0: off."""
+    curriculum_start: tuple[float, float] = (1.0, 2.5)
+    """Start-goal distance range at the beginning of the curriculum, m."""
     eval_every: int = 0
     """Environment steps between evaluations on fixed pairs during training (0: none)."""
     eval_episodes: int = 100

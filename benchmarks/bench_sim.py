@@ -1,0 +1,79 @@
+"""Simulator benchmark: env-steps/s of our single env, batched env (N = 16, 64, 256) and IR-SIM.
+
+    .venv/bin/python benchmarks/bench_sim.py [--seconds 3] [--no-irsim] [--out benchmarks/results/sim.json]
+
+Prints the same JSON object as ``expertnav bench sim --json`` and writes it, with the raw counts
+of every measurement and a description of the machine, to ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+#: Issue 2's targets on a 2-core laptop CPU: ratio to IR-SIM at least this much.
+TARGETS = {"batched_64": 100.0, "single": 20.0}
+
+
+def _versions() -> dict:
+    from importlib import metadata
+
+    out = {"python": platform.python_version()}
+    for pkg in ("numpy", "numba", "gymnasium", "ir-sim", "shapely"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seconds", type=float, default=3.0, help="time per measurement, s")
+    p.add_argument("--no-irsim", action="store_true", help="skip IR-SIM (ratios are then null)")
+    p.add_argument("--world", default="training_arena")
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "sim.json"))
+    a = p.parse_args(argv)
+
+    from expertnav.bench.sim import run_sim_bench
+
+    details: dict = {}
+    res = run_sim_bench(seconds=a.seconds, include_irsim=not a.no_irsim, world=a.world, details=details)
+    print(json.dumps(res))
+
+    ratios = res["ratio_to_irsim"]
+    record = {
+        **res,
+        "targets": {k: {"ratio_at_least": v, "met": None if ratios.get(k) is None else ratios[k] >= v}
+                    for k, v in TARGETS.items()},
+        "details": details,
+        "meta": {
+            "world": a.world,
+            "seconds_per_measurement": a.seconds,
+            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "machine": platform.machine(),
+            "processor": platform.processor() or None,
+            "cpu_count": os.cpu_count(),
+            "platform": platform.platform(),
+            "versions": _versions(),
+        },
+    }
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix(out.suffix + ".tmp")
+    tmp.write_text(json.dumps(record, indent=2) + "\n")
+    tmp.replace(out)
+    print(f"wrote {out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

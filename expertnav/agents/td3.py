@@ -1,0 +1,291 @@
+"""TD3 (Fujimoto et al. 2018) and DDPG over the networks of Tables 1-2 (section 4, SPEC).
+
+One update (batch of B transitions, actions in actor space ``[-1, 1]^2``):
+
+- target action ``a' = clip(A'(s') + clip(eps, -c, c), -1, 1)``, ``eps ~ N(0, sigma^2)``
+  (target policy smoothing; TD3 only, ``sigma = policy_noise``, ``c = noise_clip``);
+- target ``y = r + gamma (1 - d) min_k C'_k(s', a')`` (clipped double Q; DDPG has one critic);
+- critic loss ``sum_k mean_B (C_k(s, a) - y)^2``;
+- every ``policy_delay`` updates (TD3; DDPG: every update): actor loss ``-mean_B C_1(s, A(s))``
+  with the critics frozen, then the soft target update ``theta' <- (1 - tau) theta' + tau theta``.
+
+Speed (the update is the CPU training bottleneck; ``expertnav bench train`` measures it):
+
+- the critics are stacked into one batched module
+  (:class:`~expertnav.agents.networks.CriticEnsemble`: one ``bmm`` per layer for both);
+- the critic gradients are computed in closed form (``CriticEnsemble.td_backward``, and
+  ``action_gradient`` for the actor step, where the critic weights get no gradient), the same
+  kernels autograd would run without its graph bookkeeping; only the actor uses autograd;
+- :class:`FastAdam` calls the fused Adam kernel directly;
+- each network's parameters live in one flat tensor, so the soft update is one ``lerp_`` each;
+- one host sync per update for the logged stats;
+- ``torch.set_flush_denormal(True)``: denormal numbers in Adam's state otherwise halve the speed
+  after a few thousand updates.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any, Mapping, Optional
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from expertnav.agents.networks import Actor, CriticEnsemble, TwinCritic
+from expertnav.config import AgentConfig
+from expertnav.constants import ACT_DIM, OBS_DIM
+
+Batch = Mapping[str, Any]  #: obs (B,24), act (B,2), rew (B,), next_obs (B,24), done (B,): arrays or tensors
+
+
+def flatten_parameters(module: torch.nn.Module) -> Tensor:
+    """Move ``module``'s parameters into one contiguous 1-D tensor and return it.
+
+    Each parameter becomes a view of the returned tensor (same values, order of
+    ``module.parameters()``), so one ``lerp_`` over two such tensors soft-updates a whole network.
+    Call after moving the module to its device (``.to()`` would replace the views).
+    """
+    params = list(module.parameters())
+    flat = torch.empty(sum(p.numel() for p in params), dtype=params[0].dtype, device=params[0].device)
+    offset = 0
+    for p in params:
+        n = p.numel()
+        flat[offset:offset + n].copy_(p.detach().reshape(-1))
+        p.data = flat[offset:offset + n].view_as(p)
+        offset += n
+    return flat
+
+
+class FastAdam:
+    """Adam whose step calls PyTorch's fused Adam kernel directly on cached tensor lists.
+
+    The same arithmetic as ``torch.optim.Adam(fused=True).step()`` (same kernel, same arguments)
+    without its per-call Python work (hooks, grouping by device), which costs about a tenth of a
+    whole TD3 update at batch 42 on a CPU. It wraps a ``torch.optim.Adam`` that owns the state, so
+    ``state_dict`` / ``load_state_dict`` are torch's. Falls back to ``torch.optim.Adam`` steps
+    (foreach) where the fused kernel is missing.
+    """
+
+    def __init__(self, params, lr: float) -> None:
+        params = list(params)
+        self.direct = hasattr(torch, "_fused_adam_")
+        try:
+            self.opt = torch.optim.Adam(params, lr=lr, fused=True)
+        except (RuntimeError, ValueError, TypeError):  # no fused kernel for this device / build
+            self.opt = torch.optim.Adam(params, lr=lr, foreach=True)
+            self.direct = False
+        self.params = params
+        self._state: Optional[tuple[list[Tensor], list[Tensor], list[Tensor]]] = None
+
+    @property
+    def state(self):
+        """The wrapped optimizer's per-parameter state."""
+        return self.opt.state
+
+    @property
+    def param_groups(self) -> list[dict]:
+        return self.opt.param_groups
+
+    def zero_grad(self) -> None:
+        for p in self.params:
+            p.grad = None
+
+    def step(self) -> None:
+        if not self.direct or self._state is None:
+            self.opt.step()  # the first step creates the state
+            if self.direct:
+                st = self.opt.state
+                self._state = ([st[p]["step"] for p in self.params], [st[p]["exp_avg"] for p in self.params],
+                               [st[p]["exp_avg_sq"] for p in self.params])
+            return
+        g = self.opt.param_groups[0]
+        beta1, beta2 = g["betas"]
+        steps, exp_avgs, exp_avg_sqs = self._state
+        torch._foreach_add_(steps, 1)
+        torch._fused_adam_(self.params, [p.grad for p in self.params], exp_avgs, exp_avg_sqs, [], steps,
+                           amsgrad=False, lr=g["lr"], beta1=beta1, beta2=beta2,
+                           weight_decay=g["weight_decay"], eps=g["eps"], maximize=False,
+                           grad_scale=None, found_inf=None)
+
+    def state_dict(self) -> dict[str, Any]:
+        return self.opt.state_dict()
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.opt.load_state_dict(state)
+        self._state = None  # the state tensors were replaced
+
+
+class OffPolicyAgent:
+    """Deterministic actor-critic agent; subclasses fix the critic count, smoothing and delay.
+
+    Attributes: ``actor`` (:class:`Actor`), ``critic`` (:class:`CriticEnsemble` of
+    ``n_critics``), their targets ``actor_target``, ``critic_target``, optimizers ``actor_opt``,
+    ``critic_opt``, and ``updates`` (critic updates done so far).
+    """
+
+    n_critics: int = 2
+    smoothing: bool = True
+    algo: str = "td3"
+
+    def __init__(self, cfg: AgentConfig, seed: int = 0) -> None:
+        torch.set_flush_denormal(True)  # no-op where unsupported
+        self.cfg = cfg
+        self.seed = int(seed)
+        self.device = torch.device(cfg.device)
+        if self.device.type == "cuda" and not torch.cuda.is_available():
+            raise RuntimeError("AgentConfig.device is 'cuda' but torch sees no CUDA device")
+        self.policy_delay = self._policy_delay(cfg)
+        with torch.random.fork_rng(devices=[]):  # same initial weights on every device
+            torch.manual_seed(self.seed)
+            actor = Actor(cfg.scale_inputs)
+            critic = TwinCritic(cfg.scale_inputs) if self.n_critics == 2 else \
+                CriticEnsemble(self.n_critics, cfg.scale_inputs)
+        self.actor = actor.to(self.device)
+        self.critic = critic.to(self.device)
+        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_opt = FastAdam(self.actor.parameters(), cfg.actor_lr)
+        self.critic_opt = FastAdam(self.critic.parameters(), cfg.critic_lr)
+        self.noise_rng = torch.Generator(device=self.device)
+        self.noise_rng.manual_seed(self.seed + 1)
+        self.updates = 0
+        # (target, online) flat parameter vectors for the soft update
+        self._flat = [(flatten_parameters(t), flatten_parameters(s)) for t, s in
+                      ((self.actor_target, self.actor), (self.critic_target, self.critic))]
+
+    def _policy_delay(self, cfg: AgentConfig) -> int:
+        if cfg.policy_delay < 1:
+            raise ValueError(f"policy_delay must be >= 1, got {cfg.policy_delay}")
+        return cfg.policy_delay
+
+    # --------------------------------------------------------------------------- acting
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Deterministic actor output: obs ``(N, 24)`` (or ``(24,)``) -> a ``(N, 2)`` in [-1, 1]."""
+        x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
+        single = x.dim() == 1
+        a = self.actor(x.reshape(-1, OBS_DIM)).cpu().numpy()
+        return a[0] if single else a
+
+    # --------------------------------------------------------------------------- learning
+    def _tensors(self, batch: Batch) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        def t(key: str, shape: tuple[int, ...]) -> Tensor:
+            v = batch[key]
+            v = torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) if isinstance(v, np.ndarray) \
+                else torch.as_tensor(v, dtype=torch.float32)
+            return v.to(self.device, non_blocking=True).reshape(shape)
+
+        return (t("obs", (-1, OBS_DIM)), t("act", (-1, ACT_DIM)), t("rew", (-1,)),
+                t("next_obs", (-1, OBS_DIM)), t("done", (-1,)))
+
+    def update(self, batch: Batch) -> dict[str, Optional[float]]:
+        """One critic update (and, on schedule, one actor and target update).
+
+        Returns ``critic_loss``, ``actor_loss`` (None when the actor did not update), ``q_mean``
+        and ``q_max`` (critic 1's Q(s, a) over the batch), ``target_q_mean``, ``target_q_max``
+        (the TD target y over the batch).
+        """
+        obs, act, rew, next_obs, done = self._tensors(batch)
+        cfg = self.cfg
+        self.updates += 1
+
+        with torch.no_grad():
+            a_next = self.actor_target(next_obs)
+            if self.smoothing:  # target policy smoothing, in actor space
+                eps = torch.randn(a_next.shape, generator=self.noise_rng, device=self.device)
+                eps = (eps * cfg.policy_noise).clamp_(-cfg.noise_clip, cfg.noise_clip)
+                a_next = (a_next + eps).clamp_(-1.0, 1.0)
+            q_next = self.critic_target(next_obs, a_next)  # (n, B)
+            q_next = q_next.amin(0) if q_next.shape[0] > 1 else q_next[0]  # clipped double Q
+            y = rew + cfg.discount * (1.0 - done) * q_next  # Bellman target
+
+        # critic loss sum_k mean_B (C_k(s, a) - y)^2; gradients computed in closed form
+        self.critic_opt.zero_grad()
+        critic_loss, q = self.critic.td_backward(obs, act, y)
+        self.critic_opt.step()
+
+        q1 = q[0]
+        stats = [critic_loss, q1.mean(), q1.amax(), y.mean(), y.amax()]
+        actor_updated = self.updates % self.policy_delay == 0
+        if actor_updated:
+            # actor loss -mean_B C_1(s, A(s)): dQ_1/da from the critic (its weights get no
+            # gradient), then backpropagated through the actor by autograd
+            a = self.actor(obs)
+            q_pi, dq_da = self.critic.action_gradient(obs, a.detach(), member=0)
+            self.actor_opt.zero_grad()
+            a.backward(dq_da.mul_(-1.0 / a.shape[0]))
+            self.actor_opt.step()
+            self.soft_update()
+            stats.append(-q_pi.mean())
+
+        vals = torch.stack(stats).tolist()  # one host sync
+        return {
+            "critic_loss": vals[0],
+            "actor_loss": vals[5] if actor_updated else None,
+            "q_mean": vals[1],
+            "q_max": vals[2],
+            "target_q_mean": vals[3],
+            "target_q_max": vals[4],
+        }
+
+    @torch.no_grad()
+    def soft_update(self) -> None:
+        """theta' <- theta' + tau (theta - theta') for both targets (Polyak averaging)."""
+        for target, online in self._flat:
+            target.lerp_(online, self.cfg.tau)
+
+    # --------------------------------------------------------------------------- checkpoints
+    def state_dict(self) -> dict[str, Any]:
+        """A snapshot (deep copy) of networks, targets, optimizers, update counter and noise RNG."""
+        return copy.deepcopy({
+            "algo": self.algo,
+            "actor": self.actor.state_dict(),
+            "critic": self.critic.state_dict(),
+            "actor_target": self.actor_target.state_dict(),
+            "critic_target": self.critic_target.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(),
+            "critic_opt": self.critic_opt.state_dict(),
+            "updates": self.updates,
+            "noise_rng": self.noise_rng.get_state(),
+        })
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore :meth:`state_dict`; later updates match the saved agent's bit for bit."""
+        if state.get("algo", self.algo) != self.algo:
+            raise ValueError(f"checkpoint is for {state['algo']!r}, this agent is {self.algo!r}")
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.actor_target.load_state_dict(state["actor_target"])
+        self.critic_target.load_state_dict(state["critic_target"])
+        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.critic_opt.load_state_dict(state["critic_opt"])
+        self.updates = int(state["updates"])
+        self.noise_rng.set_state(state["noise_rng"].cpu())
+
+
+class TD3(OffPolicyAgent):
+    """TD3: twin critics, target policy smoothing, policy delay ``cfg.policy_delay``."""
+
+    n_critics, smoothing, algo = 2, True, "td3"
+
+
+class DDPG(OffPolicyAgent):
+    """DDPG: one critic, no target smoothing, actor and targets updated every step."""
+
+    n_critics, smoothing, algo = 1, False, "ddpg"
+
+    def _policy_delay(self, cfg: AgentConfig) -> int:
+        return 1
+
+
+AGENTS = {"td3": TD3, "ddpg": DDPG}
+
+
+def make_agent(cfg: AgentConfig, seed: int = 0) -> OffPolicyAgent:
+    """The agent named by ``cfg.algo`` ('td3' or 'ddpg'), initialised from ``seed``."""
+    try:
+        cls = AGENTS[cfg.algo]
+    except KeyError:
+        raise ValueError(f"unknown agent algo {cfg.algo!r}; expected one of {sorted(AGENTS)}") from None
+    return cls(cfg, seed)

@@ -1,0 +1,1 @@
+"""Benchmarks: `expertnav bench sim` (env-steps/s vs IR-SIM) and `expertnav bench train`."""

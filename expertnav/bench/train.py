@@ -1,0 +1,192 @@
+"""`expertnav bench train`: TD3 gradient updates per second at batch 42 on one CPU thread.
+
+Three learners do the same TD3 update (twin critics, smoothing, policy delay 2) on random data:
+
+- ``ours``: :func:`expertnav.agents.make_agent` (stacked twin critic, fused Adam, foreach soft update);
+- ``naive``: the same networks written plainly (two :class:`Critic` modules, default Adam, a Python
+  loop soft update, the critic not frozen in the actor step);
+- ``sb3``: Stable-Baselines3's TD3 with its defaults and ``net_arch=[800, 600]`` (an MLP over the flat
+  observation, not the paper's encoders), trained by its own ``.train()`` on a pre-filled buffer.
+
+Each learner draws its batches from a pre-filled replay buffer inside the timed loop. After a
+warm-up, the learners take turns in chunks of updates, so that load from other processes on the
+machine falls on all of them alike; each is timed over the same number of updates.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable, Optional
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from expertnav.agents import make_agent
+from expertnav.agents.networks import Actor, Critic
+from expertnav.buffers import MixedSampler, ReplayBuffer
+from expertnav.config import AgentConfig
+from expertnav.constants import ACT_DIM, MAX_RANGE, OBS_DIM
+
+BATCH = 42  #: h_batch + e_batch of the paper (Table 3)
+N_TRANSITIONS = 10_000  #: random transitions in each learner's buffer
+
+
+def random_transitions(n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """``n`` random transitions shaped like the environment's (obs (n, 24), act (n, 2), ...)."""
+
+    def obs() -> np.ndarray:
+        o = np.empty((n, OBS_DIM), np.float32)
+        o[:, :20] = rng.uniform(0.3, MAX_RANGE, (n, 20))
+        o[:, 20] = rng.uniform(0.0, 10.0, n)
+        o[:, 21] = rng.uniform(-np.pi, np.pi, n)
+        o[:, 22] = rng.uniform(0.0, 1.0, n)
+        o[:, 23] = rng.uniform(-1.0, 1.0, n)
+        return o
+
+    return {
+        "obs": obs(),
+        "act": rng.uniform(-1, 1, (n, ACT_DIM)).astype(np.float32),
+        "rew": rng.uniform(-1, 1, n).astype(np.float32),
+        "next_obs": obs(),
+        "done": (rng.random(n) < 0.02).astype(np.float32),
+    }
+
+
+class DummyNavEnv(gym.Env):
+    """A Box env with the navigation task's spaces (24-dim observation, 2-dim action); for SB3."""
+
+    def __init__(self) -> None:
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
+
+    def reset(self, *, seed: Optional[int] = None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(OBS_DIM, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(OBS_DIM, np.float32), 0.0, False, False, {}
+
+
+class NaiveTD3:
+    """The textbook TD3 update over the paper's networks, without any of the speed-ups."""
+
+    def __init__(self, cfg: AgentConfig, seed: int = 0) -> None:
+        torch.manual_seed(seed)
+        self.cfg = cfg
+        self.actor, self.critic1, self.critic2 = Actor(), Critic(), Critic()
+        self.actor_t, self.critic1_t, self.critic2_t = Actor(), Critic(), Critic()
+        for t, s in ((self.actor_t, self.actor), (self.critic1_t, self.critic1), (self.critic2_t, self.critic2)):
+            t.load_state_dict(s.state_dict())
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.critic_opt = torch.optim.Adam(
+            list(self.critic1.parameters()) + list(self.critic2.parameters()), lr=cfg.critic_lr)
+        self.updates = 0
+
+    def update(self, batch: dict[str, np.ndarray]) -> None:
+        cfg = self.cfg
+        obs, act, next_obs = (torch.as_tensor(batch[k]) for k in ("obs", "act", "next_obs"))
+        rew, done = (torch.as_tensor(batch[k]).unsqueeze(1) for k in ("rew", "done"))
+        self.updates += 1
+        with torch.no_grad():
+            noise = (torch.randn_like(act) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+            a2 = (self.actor_t(next_obs) + noise).clamp(-1, 1)
+            q_next = torch.min(self.critic1_t(next_obs, a2), self.critic2_t(next_obs, a2))
+            y = rew + cfg.discount * (1 - done) * q_next
+        loss = F.mse_loss(self.critic1(obs, act), y) + F.mse_loss(self.critic2(obs, act), y)
+        self.critic_opt.zero_grad()
+        loss.backward()
+        self.critic_opt.step()
+        if self.updates % cfg.policy_delay == 0:
+            actor_loss = -self.critic1(obs, self.actor(obs)).mean()
+            self.actor_opt.zero_grad()
+            actor_loss.backward()
+            self.actor_opt.step()
+            for t, s in ((self.actor_t, self.actor), (self.critic1_t, self.critic1), (self.critic2_t, self.critic2)):
+                for tp, p in zip(t.parameters(), s.parameters()):
+                    tp.data.mul_(1 - cfg.tau).add_(cfg.tau * p.data)
+
+
+def _sampler(seed: int) -> MixedSampler:
+    h = ReplayBuffer(N_TRANSITIONS)
+    h.add(**random_transitions(N_TRANSITIONS, np.random.default_rng(seed)))
+    return MixedSampler(h, None, h_batch=BATCH, e_batch=0, rng=seed)
+
+
+def _ours() -> Callable[[int], None]:
+    agent, sampler = make_agent(AgentConfig(), seed=0), _sampler(1)
+
+    def run(k: int) -> None:
+        for _ in range(k):
+            agent.update(sampler.sample())
+
+    return run
+
+
+def _naive() -> Callable[[int], None]:
+    agent, sampler = NaiveTD3(AgentConfig(), seed=0), _sampler(1)
+
+    def run(k: int) -> None:
+        for _ in range(k):
+            agent.update(sampler.sample())
+
+    return run
+
+
+def _sb3() -> Callable[[int], None]:
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.logger import Logger
+
+    model = TD3("MlpPolicy", DummyNavEnv(), policy_kwargs={"net_arch": [800, 600]}, batch_size=BATCH,
+                learning_starts=0, buffer_size=N_TRANSITIONS, device="cpu", seed=0)
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    rb, tr = model.replay_buffer, random_transitions(N_TRANSITIONS, np.random.default_rng(1))
+    rb.observations[:, 0] = tr["obs"]
+    rb.next_observations[:, 0] = tr["next_obs"]
+    rb.actions[:, 0] = tr["act"]
+    rb.rewards[:, 0] = tr["rew"]
+    rb.dones[:, 0] = tr["done"]
+    rb.pos, rb.full = 0, True
+
+    def run(k: int) -> None:
+        model.train(gradient_steps=k, batch_size=BATCH)
+
+    return run
+
+
+def run_train_bench(updates: int = 400, include_sb3: bool = True, warmup: int = 50,
+                    chunk: int = 10) -> dict:
+    """Updates per second at batch 42 on one thread (flush-denormal on) for ours, naive and SB3.
+
+    Every learner runs ``warmup`` untimed updates, then ``updates`` timed ones in turns of ``chunk``.
+    Returns ``{"updates_per_s": {"ours", "naive", "sb3"}, "ratio_to_sb3": ours / sb3, ...}``.
+    """
+    threads, denormal = torch.get_num_threads(), torch.set_flush_denormal(True)
+    torch.set_num_threads(1)
+    try:
+        runners = {"ours": _ours(), "naive": _naive()}
+        if include_sb3:
+            runners["sb3"] = _sb3()
+        for run in runners.values():
+            run(warmup)
+        elapsed = dict.fromkeys(runners, 0.0)
+        done = 0
+        while done < updates:
+            k = min(chunk, updates - done)
+            for name, run in runners.items():
+                t0 = time.perf_counter()
+                run(k)
+                elapsed[name] += time.perf_counter() - t0
+            done += k
+    finally:
+        torch.set_num_threads(threads)
+    rates = {name: updates / t for name, t in elapsed.items()}
+    out: dict = {
+        "updates_per_s": {k: round(v, 2) for k, v in rates.items()},
+        "ratio_to_sb3": round(rates["ours"] / rates["sb3"], 3) if "sb3" in rates else None,
+        "ratio_to_naive": round(rates["ours"] / rates["naive"], 3),
+        "batch": BATCH, "updates": updates, "warmup": warmup, "threads": 1,
+        "flush_denormal": bool(denormal), "torch": torch.__version__,
+    }
+    return out

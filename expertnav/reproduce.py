@@ -1,0 +1,200 @@
+"""`expertnav reproduce`: the paper's whole comparison, locally or on a Ray cluster.
+
+DIR/demos/                      scripted demonstrations (reused when present) + coefficients.yaml
+DIR/runs/<method>/seed_<s>/     one training run each (resumed if interrupted, skipped if done)
+DIR/report.md                   Tables 4-5 (mean +- S.D. over seeds) beside the paper's, figures
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import tarfile
+import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Optional
+
+from expertnav.config import Config, from_dict, load_config, to_dict
+from expertnav.paper import DDPG_METHODS, METHODS
+
+CONFIG_DIR = Path(__file__).parent / "configs"
+QUICK = {"budget": 3000, "seeds": 1, "demos": 24, "eval_episodes": 20}
+
+
+def method_config(method: str, demos: Path, budget: Optional[int], seed: int, eval_episodes: int,
+                  quick: bool = False) -> Config:
+    """The packaged config of ``method`` pointed at this comparison's demos and coefficients."""
+    table = {**METHODS, **DDPG_METHODS}
+    if method not in table:
+        raise ValueError(f"unknown method {method!r}; expected one of {sorted(table)}")
+    over: dict = {"train": {"seed": seed, "eval_episodes": eval_episodes}}
+    if budget is not None:
+        over["train"]["steps"] = budget
+    if quick:
+        over["train"].update(warmup_steps=500, log_every=500, checkpoint_every=1000, eval_every=1500)
+        over["buffer"] = {"capacity": 100_000}
+    cfg = load_config(CONFIG_DIR / table[method][1], over)
+    cfg.reward.coefficients = str(demos / "coefficients.yaml") if cfg.reward.name == "expert" else None
+    if cfg.buffer.e_batch > 0:
+        cfg.buffer.demos = str(demos)
+    return cfg
+
+
+def ensure_demos(demos: Path, n: int, seed: int = 0) -> Path:
+    """Collect scripted demonstrations and fit the coefficients unless both are there."""
+    from expertnav.demos.collect import collect
+    from expertnav.features import fit_dir, write_coefficients
+
+    if not any(demos.glob("*.json")):
+        collect(expert="scripted", world="expert_hall", n=n, seed=seed, out=demos)
+    coeff = demos / "coefficients.yaml"
+    if not coeff.exists():
+        write_coefficients(fit_dir(demos), coeff)
+    return demos
+
+
+def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False) -> dict:
+    """Train (or resume, or skip when done) one run, then evaluate it. Safe in a subprocess."""
+    import json
+
+    from expertnav.evaluate import evaluate_run
+    from expertnav.features import load_coefficients
+    from expertnav.train import train
+
+    run = Path(run_dir)
+    cfg = from_dict(Config, cfg_dict)
+    if (run / "done.json").exists():
+        summary = json.loads((run / "done.json").read_text())
+    else:
+        summary = train(cfg, run, resume=(run / "checkpoints" / "state.pt").exists(), progress=progress)
+    if not (run / "eval" / "table5.json").exists():
+        # every method's r_ep uses the same (fitted) coefficients, so the columns compare
+        coeff = Path(demos) / "coefficients.yaml"
+        coefficients = load_coefficients(coeff) if coeff.exists() else None
+        evaluate_run(run, demos=demos, episodes=cfg.train.eval_episodes, coefficients=coefficients)
+    return summary
+
+
+# ------------------------------------------------------------------ Ray backend
+def _pack(folder: Path, skip: tuple[str, ...] = ()) -> bytes:
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w:gz") as tar:
+        for p in sorted(folder.rglob("*")):
+            if p.is_file() and not any(s in p.parts for s in skip):
+                tar.add(p, arcname=str(p.relative_to(folder)))
+    return buf.getvalue()
+
+
+def _unpack(data: bytes, folder: Path) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    with tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
+        tar.extractall(folder, filter="data")
+
+
+def _ray_task(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes) -> tuple[dict, bytes]:
+    """Runs on a Ray worker. Where the driver's folders are not visible (another node), it
+    unpacks the demonstrations and trains in a scratch folder; it returns the run folder
+    (without the bulky resume state) so the driver gathers every result into DIR."""
+    cfg_dict = dict(cfg_dict)
+    run, demos = Path(run_dir), Path(demos_dir)
+    scratch = None
+    if not demos.exists():
+        scratch = Path(tempfile.mkdtemp(prefix="expertnav_"))
+        demos = scratch / "demos"
+        _unpack(demos_tar, demos)
+        run = scratch / "run"
+        cfg_dict["reward"] = {**cfg_dict["reward"]}
+        if cfg_dict["reward"].get("coefficients"):
+            cfg_dict["reward"]["coefficients"] = str(demos / "coefficients.yaml")
+        cfg_dict["buffer"] = {**cfg_dict["buffer"], "demos": str(demos) if cfg_dict["buffer"].get("demos") else None}
+    summary = run_one(cfg_dict, str(run), str(demos))
+    data = _pack(run, skip=("state.pt",))
+    if scratch is not None:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return summary, data
+
+
+def _run_ray(jobs: list[tuple[dict, Path]], demos: Path, address: Optional[str]) -> list[dict]:
+    import ray
+
+    if address:
+        ray.init(address=address, ignore_reinit_error=True)
+    else:  # a local instance bound to loopback
+        ray.init(num_cpus=os.cpu_count(), include_dashboard=False, ignore_reinit_error=True,
+                 _node_ip_address="127.0.0.1")
+    try:
+        task = ray.remote(num_cpus=1)(_ray_task)
+        demos_ref = ray.put(_pack(demos))
+        refs = [task.remote(cfg, str(run), str(demos), demos_ref) for cfg, run in jobs]
+        out = []
+        for (cfg, run), (summary, data) in zip(jobs, ray.get(refs)):
+            _unpack(data, run)
+            out.append(summary)
+        return out
+    finally:
+        ray.shutdown()
+
+
+def _baselines(out: Path, demos: Path, steps: int, eval_episodes: int, peer: bool) -> None:
+    """The go-to-goal controller on the same pairs, and (``peer``) SB3's TD3 on the same budget."""
+    import json
+
+    from expertnav.controllers import go_to_goal
+    from expertnav.features import load_coefficients
+    from expertnav.rollout import rollout_pairs
+
+    gtg = out / "go_to_goal.json"
+    if not gtg.exists():
+        res = rollout_pairs(go_to_goal, "training_arena", episodes=eval_episodes, goal_distance=(1.5, 6.0))
+        res.pop("end")
+        gtg.write_text(json.dumps(res, indent=2))
+    if peer and not (out / "sb3_peer" / "result.json").exists():
+        from expertnav.bench.sb3_peer import run_sb3_peer
+
+        run_sb3_peer(out / "sb3_peer", steps, demos, eval_episodes=eval_episodes,
+                     coefficients=load_coefficients(demos / "coefficients.yaml"), progress=True)
+
+
+# ------------------------------------------------------------------ the command
+def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, backend: str = "local",
+              quick: bool = False, ray_address: Optional[str] = None, ddpg: bool = False,
+              methods: Optional[list[str]] = None, workers: Optional[int] = None, peer: bool = False) -> Path:
+    """Collect/fit, train every method x seed, evaluate, and write DIR/report.md."""
+    from expertnav.report import write_report
+
+    out = Path(out)
+    eval_episodes = QUICK["eval_episodes"] if quick else 100
+    if quick:
+        budget = budget or QUICK["budget"]
+        seeds = min(seeds, QUICK["seeds"]) if seeds else QUICK["seeds"]
+    demos = ensure_demos(out / "demos", QUICK["demos"] if quick else 160)
+    names = list(methods or METHODS) + (list(DDPG_METHODS) if ddpg else [])
+    jobs = []
+    for m in names:
+        for s in range(seeds):
+            cfg = method_config(m, demos, budget, s, eval_episodes, quick=quick)
+            jobs.append((to_dict(cfg), out / "runs" / m / f"seed_{s}"))
+    todo = [(c, r) for c, r in jobs if not ((r / "done.json").exists() and (r / "eval" / "table5.json").exists())]
+    print(f"reproduce: {len(jobs)} runs ({len(jobs) - len(todo)} already finished), backend {backend}")
+    if todo:
+        if backend == "ray":
+            _run_ray(todo, demos, ray_address)
+        elif backend == "local":
+            n = workers or max(1, min(len(todo), os.cpu_count() or 1))
+            if n == 1:
+                for c, r in todo:
+                    run_one(c, str(r), str(demos), progress=True)
+            else:
+                with ProcessPoolExecutor(max_workers=n) as pool:
+                    futs = [pool.submit(run_one, c, str(r), str(demos)) for c, r in todo]
+                    for f in futs:
+                        f.result()
+        else:
+            raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    _baselines(out, demos, budget or method_config("ours_w_buffer", demos, None, 0, eval_episodes).train.steps,
+               eval_episodes, peer)
+    report = write_report(out, names, seeds, demos)
+    print(f"report: {report}")
+    return report

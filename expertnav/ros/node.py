@@ -1,0 +1,123 @@
+"""The ROS 1 node: messages in and out of a :class:`~expertnav.ros.controller.Controller`.
+
+``expertnav ros run --policy P`` (P: an ``.onnx`` file from ``expertnav export``, a ``.pt``
+checkpoint or a run folder) calls :func:`run_node`. Topics (private parameters rename them):
+
+========================== ============================= ===========================
+``~scan_topic``            ``/scan``                     sensor_msgs/LaserScan, in
+``~odom_topic``            ``/odom``                     nav_msgs/Odometry, in
+``~goal_topic``            ``/move_base_simple/goal``    geometry_msgs/PoseStamped, in
+``~cmd_topic``             ``/cmd_vel``                  geometry_msgs/Twist, out at ``rate`` Hz
+``~goal_reached_topic``    ``/expertnav/goal_reached``   std_msgs/Bool, out every tick (latched)
+``~status_topic``          ``/expertnav/status``         std_msgs/String, out on change (latched)
+========================== ============================= ===========================
+
+The scan frame is taken as the robot's base frame and the goal must be in the odometry frame
+(no tf lookups). The command is zero when inputs are stale (older than ``stale_s``), when there
+is no goal or it is reached, and when the runtime refuses the inputs; see
+:mod:`expertnav.ros.controller`. On shutdown a zero Twist is sent.
+
+rospy is Debian's (system Python); :func:`expertnav.ros.import_rospy` makes it importable from
+the venv. Run a master first (``roscore``, or ``rosmaster --core``) and set ``ROS_MASTER_URI``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from expertnav.ros.controller import ControlOutput, Controller
+
+
+# ----------------------------------------------------------------------------- conversions
+def yaw_from_quaternion(q: Any) -> float:
+    """Heading (rad) of a quaternion with fields x, y, z, w (rotation about z)."""
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def scan_fields(msg: Any) -> dict:
+    """LaserScan -> keyword arguments of :meth:`Controller.update_scan`."""
+    return dict(ranges=msg.ranges, angle_min=msg.angle_min, angle_increment=msg.angle_increment,
+                angle_max=msg.angle_max, range_min=msg.range_min, range_max=msg.range_max)
+
+
+def odom_fields(msg: Any) -> dict:
+    """Odometry -> keyword arguments of :meth:`Controller.update_odom` (x, y, yaw, frame)."""
+    p = msg.pose.pose
+    return dict(x=p.position.x, y=p.position.y, yaw=yaw_from_quaternion(p.orientation), frame=msg.header.frame_id)
+
+
+def goal_fields(msg: Any) -> dict:
+    """PoseStamped -> keyword arguments of :meth:`Controller.set_goal` (x, y, frame)."""
+    return dict(x=msg.pose.position.x, y=msg.pose.position.y, frame=msg.header.frame_id)
+
+
+# ----------------------------------------------------------------------------- the node
+def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: str = "expertnav") -> None:
+    """Run the node until ROS shuts down. ``policy``: a path or an :class:`expertnav.runtime.Policy`."""
+    from expertnav.ros import import_rospy
+    from expertnav.runtime import Policy
+
+    if not rate > 0:
+        raise ValueError(f"rate must be > 0 Hz, got {rate}")
+    rospy = import_rospy()
+    from geometry_msgs.msg import PoseStamped, Twist
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import LaserScan
+    from std_msgs.msg import Bool, String
+
+    pol = policy if isinstance(policy, Policy) else Policy(policy)
+    ctrl = Controller(pol, stale_s=stale_s)
+    rospy.init_node(node_name)
+    name = {k: rospy.get_param(f"~{k}_topic", d) for k, d in (
+        ("scan", "/scan"), ("odom", "/odom"), ("goal", "/move_base_simple/goal"), ("cmd", "/cmd_vel"),
+        ("goal_reached", "/expertnav/goal_reached"), ("status", "/expertnav/status"))}
+
+    pub_cmd = rospy.Publisher(name["cmd"], Twist, queue_size=1)
+    pub_reached = rospy.Publisher(name["goal_reached"], Bool, queue_size=1, latch=True)
+    pub_status = rospy.Publisher(name["status"], String, queue_size=1, latch=True)
+
+    def on_scan(msg):
+        ctrl.update_scan(**scan_fields(msg))
+
+    def on_odom(msg):
+        ctrl.update_odom(**odom_fields(msg))
+
+    def on_goal(msg):
+        g = goal_fields(msg)
+        ctrl.set_goal(**g)
+        rospy.loginfo("expertnav: new goal (%.2f, %.2f) in frame %r", g["x"], g["y"], g["frame"])
+
+    rospy.Subscriber(name["scan"], LaserScan, on_scan, queue_size=1)
+    rospy.Subscriber(name["odom"], Odometry, on_odom, queue_size=1)
+    rospy.Subscriber(name["goal"], PoseStamped, on_goal, queue_size=1)
+    rospy.loginfo("expertnav: policy %s (%s), %.1f Hz, stale after %.2f s", pol.path, pol.backend, rate, stale_s)
+
+    def publish(out: ControlOutput) -> None:
+        t = Twist()
+        t.linear.x, t.angular.z = out.v, out.w
+        pub_cmd.publish(t)
+        pub_reached.publish(Bool(data=out.goal_reached))
+
+    last_status = None
+    r = rospy.Rate(rate)
+    try:
+        while not rospy.is_shutdown():
+            try:
+                out = ctrl.step()
+            except Exception as e:  # a broken policy must stop the robot, not leave the last command
+                out = ControlOutput(0.0, 0.0, False, "error", repr(e))
+            publish(out)
+            if out.status != last_status:
+                pub_status.publish(String(data=out.status if not out.detail else f"{out.status} ({out.detail})"))
+                rospy.loginfo("expertnav: %s %s", out.status, out.detail)
+                last_status = out.status
+            try:
+                r.sleep()
+            except rospy.ROSInterruptException:
+                break
+    finally:
+        try:
+            pub_cmd.publish(Twist())
+        except Exception:  # the publisher may already be closed at shutdown
+            pass

@@ -1,0 +1,330 @@
+"""The training loop (sections 4-5): batched experience, mixed H/E batches, TD3 or DDPG updates.
+
+A run folder holds::
+
+    RUN_DIR/config.yaml              the resolved configuration
+    RUN_DIR/metrics.jsonl            one record per ``log_every`` env steps (and per evaluation)
+    RUN_DIR/tb/                      TensorBoard events (Q mean / max of every update, losses, rates)
+    RUN_DIR/checkpoints/latest.pt    the policy (actor, config, coefficients) for export/evaluate
+    RUN_DIR/checkpoints/state.pt     everything needed to resume exactly (agent, optimizers,
+                                     buffers, simulator, exploration schedule, RNG states)
+    RUN_DIR/done.json                written when the run finished its budget
+
+Checkpoints are atomic (temp file + rename): a kill at any moment leaves the last good one, and
+``--resume`` continues from it bit for bit.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time
+from collections import deque
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import torch
+import yaml
+
+from expertnav.agents import make_agent
+from expertnav.buffers import ExpertBuffer, MixedSampler, ReplayBuffer
+from expertnav.config import Config, ConfigError, load_config, to_dict
+from expertnav.controllers import go_to_goal
+from expertnav.env import NavVectorEnv
+from expertnav.rewards import reward_from_config
+from expertnav.rollout import rollout_pairs
+
+DEFAULT_CONFIG = Path(__file__).parent / "configs" / "ours_w_buffer.yaml"
+
+
+def atomic_save(obj, path: Path) -> None:
+    """torch.save to a temp file in the same folder, fsync, then rename over ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            torch.save(obj, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def build_expert_buffer(demos_dir: str | Path, reward_fn) -> ExpertBuffer:
+    """E: every expert transition (h_i, h_{i+1}) of every file, rewarded by eq 18 (section 5.2)."""
+    from expertnav.demos.transitions import demo_transitions
+    from expertnav.demos.io import load_demo_dir
+
+    t = demo_transitions(load_demo_dir(demos_dir), reward_fn)
+    return ExpertBuffer.from_arrays(t["obs"], t["act"], t["rew"], t["next_obs"], t["done"])
+
+
+class Trainer:
+    """Owns one run: env, agent, buffers, schedules, logging and checkpoints."""
+
+    def __init__(self, cfg: Config, out: str | Path, progress: bool = True):
+        self.cfg = cfg
+        self.out = Path(out)
+        self.progress = progress
+        tc = cfg.train
+        torch.set_num_threads(max(1, tc.threads))
+        torch.set_flush_denormal(True)
+        torch.manual_seed(tc.seed)
+        self.reward_fn = reward_from_config(cfg.reward)
+        self.env = NavVectorEnv(cfg.env.num_envs, cfg.env.world, reward_fn=self.reward_fn, sim_config=cfg.env.sim,
+                                goal_distance=cfg.env.goal_distance)
+        self.final_goal_distance = tuple(self.env.sim.goal_distance)
+        self.agent = make_agent(cfg.agent, seed=tc.seed)
+        self.H = ReplayBuffer(cfg.buffer.capacity)
+        self.E: Optional[ExpertBuffer] = None
+        if cfg.buffer.e_batch > 0:
+            if not cfg.buffer.demos:
+                raise ConfigError("buffer.e_batch > 0 needs buffer.demos (a folder of demonstrations)")
+            self.E = build_expert_buffer(cfg.buffer.demos, self.reward_fn)
+        self.sampler = MixedSampler(self.H, self.E, cfg.buffer.h_batch, cfg.buffer.e_batch,
+                                    rng=np.random.default_rng(tc.seed + 7))
+        self.rng = np.random.default_rng(tc.seed + 3)  # exploration noise and warm-up actions
+        self.step = 0  # env steps (summed over the batch)
+        self.updates_due = 0.0
+        self.episodes = 0
+        self.ep_return = np.zeros(cfg.env.num_envs)
+        self.recent = deque(maxlen=100)  # (end code, return) of the last episodes
+        self.window = self._new_window()
+        self.wall_offset = 0.0  # wall time of earlier sessions of this run
+        self.obs = None
+
+    # ------------------------------------------------------------------ schedules
+    def sigma(self) -> float:
+        """Gaussian exploration std (actor space), linear decay."""
+        tc = self.cfg.train
+        f = min(1.0, self.step / max(1, tc.expl_noise_decay_steps))
+        return tc.expl_noise_start + f * (tc.expl_noise_end - tc.expl_noise_start)
+
+    def goal_distance(self) -> tuple[float, float]:
+        tc = self.cfg.train
+        if tc.curriculum_steps <= 0:
+            return self.final_goal_distance
+        f = min(1.0, self.step / tc.curriculum_steps)
+        lo0, hi0 = tc.curriculum_start
+        lo1, hi1 = self.final_goal_distance
+        return (lo0 + f * (lo1 - lo0), hi0 + f * (hi1 - hi0))
+
+    # ------------------------------------------------------------------ logging
+    @staticmethod
+    def _new_window() -> dict:
+        return {"goal": 0, "collision": 0, "timeout": 0, "returns": [], "critic_loss": [], "actor_loss": [],
+                "q_mean": [], "q_max": [], "updates": 0}
+
+    def _open_logs(self):
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.tb = SummaryWriter(str(self.out / "tb"), purge_step=self.agent.updates or None)
+        self.metrics = open(self.out / "metrics.jsonl", "a")
+
+    def _record(self, rec: dict) -> None:
+        self.metrics.write(json.dumps(rec) + "\n")
+        self.metrics.flush()
+
+    def wall(self) -> float:
+        return self.wall_offset + time.time() - self.t0
+
+    def _log_window(self) -> None:
+        w = self.window
+        n_ep = w["goal"] + w["collision"] + w["timeout"]
+        mean = lambda xs: float(np.mean(xs)) if xs else None  # noqa: E731
+        rec = {"kind": "train", "step": self.step, "updates": self.agent.updates, "wall": round(self.wall(), 3),
+               "episodes": n_ep, "success": w["goal"], "collision": w["collision"], "timeout": w["timeout"],
+               "episode_return": mean(w["returns"]), "critic_loss": mean(w["critic_loss"]),
+               "actor_loss": mean(w["actor_loss"]), "q_mean": mean(w["q_mean"]),
+               "q_max": float(np.max(w["q_max"])) if w["q_max"] else None, "sigma": round(self.sigma(), 4),
+               "goal_distance": list(self.goal_distance())}
+        self._record(rec)
+        if n_ep:
+            for k in ("success", "collision", "timeout"):
+                self.tb.add_scalar(f"train/{k}_rate", rec[k] / n_ep, self.step)
+            self.tb.add_scalar("train/episode_return", rec["episode_return"], self.step)
+        self.window = self._new_window()
+
+    def evaluate(self) -> dict:
+        tc = self.cfg.train
+        res = rollout_pairs(self.agent.act, self.cfg.env.world, episodes=tc.eval_episodes, seed=tc.eval_seed,
+                            goal_distance=self.final_goal_distance, sim_config=self.cfg.env.sim)
+        rec = {"kind": "eval", "step": self.step, "updates": self.agent.updates, "wall": round(self.wall(), 3),
+               **{k: res[k] for k in ("success", "collision", "timeout", "mean_steps", "mean_path_length")}}
+        self._record(rec)
+        for k in ("success", "collision", "timeout"):
+            self.tb.add_scalar(f"eval/{k}_rate", rec[k], self.step)
+        return rec
+
+    # ------------------------------------------------------------------ checkpoints
+    def save(self) -> None:
+        ck = self.out / "checkpoints"
+        policy = {"actor": self.agent.actor.state_dict(), "config": to_dict(self.cfg),
+                  "coefficients": self._coefficients(), "step": self.step, "updates": self.agent.updates}
+        state = {"agent": self.agent.state_dict(), "H": self.H.state_dict(), "sampler_rng": self.sampler.rng,
+                 "rng": self.rng, "sim": self.env.sim, "obs": self.obs, "step": self.step,
+                 "updates_due": self.updates_due, "episodes": self.episodes, "ep_return": self.ep_return,
+                 "recent": list(self.recent), "window": self.window, "wall": self.wall(),
+                 "torch_rng": torch.get_rng_state(), "config": to_dict(self.cfg)}
+        atomic_save(state, ck / "state.pt")
+        atomic_save(policy, ck / "latest.pt")
+
+    def load(self) -> bool:
+        path = self.out / "checkpoints" / "state.pt"
+        if not path.exists():
+            return False
+        st = torch.load(path, map_location=self.agent.device, weights_only=False)
+        if st["config"] != to_dict(self.cfg):
+            raise ConfigError(f"{self.out}: --resume with a configuration that differs from the run's "
+                              f"checkpoint; start a new RUN_DIR or use the same config")
+        self.agent.load_state_dict(st["agent"])
+        self.H.load_state_dict(st["H"])
+        self.sampler.rng, self.rng = st["sampler_rng"], st["rng"]
+        self.env.sim = st["sim"]
+        self.obs, self.step, self.updates_due = st["obs"], st["step"], st["updates_due"]
+        self.episodes, self.ep_return = st["episodes"], st["ep_return"]
+        self.recent = deque(st["recent"], maxlen=100)
+        self.window, self.wall_offset = st["window"], st["wall"]
+        torch.set_rng_state(st["torch_rng"])
+        return True
+
+    def _coefficients(self) -> Optional[dict]:
+        if self.cfg.reward.name != "expert":
+            return None
+        if self.cfg.reward.coefficients:
+            from expertnav.features import load_coefficients
+
+            return load_coefficients(self.cfg.reward.coefficients, fit=self.cfg.reward.fit)
+        from expertnav.constants import PAPER_COEFFICIENTS
+
+        return dict(PAPER_COEFFICIENTS)
+
+    # ------------------------------------------------------------------ the loop
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        n = obs.shape[0]
+        tc = self.cfg.train
+        if self.step < tc.warmup_steps:
+            if tc.warmup_policy == "random":
+                return self.rng.uniform(-1.0, 1.0, (n, 2))
+            a = go_to_goal(obs)
+        else:
+            a = self.agent.act(obs)
+        return np.clip(a + self.rng.normal(0.0, self.sigma(), a.shape), -1.0, 1.0)
+
+    def _update(self) -> None:
+        info = self.agent.update(self.sampler.sample())
+        w = self.window
+        w["updates"] += 1
+        w["critic_loss"].append(info["critic_loss"])
+        if info.get("actor_loss") is not None:
+            w["actor_loss"].append(info["actor_loss"])
+        w["q_mean"].append(info["q_mean"])
+        w["q_max"].append(info["q_max"])
+        u = self.agent.updates
+        self.tb.add_scalar("q/mean", info["q_mean"], u)
+        self.tb.add_scalar("q/max", info["q_max"], u)
+
+    def run(self, total_steps: Optional[int] = None) -> dict:
+        tc = self.cfg.train
+        total = int(total_steps if total_steps is not None else tc.steps)
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "config.yaml").write_text(yaml.safe_dump(to_dict(self.cfg), sort_keys=False))
+        self._open_logs()
+        self.t0 = time.time()
+        n = self.cfg.env.num_envs
+        if self.obs is None:
+            self.obs, _ = self.env.reset(seed=tc.seed * 1000)
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=self.step, unit="step", disable=not self.progress, dynamic_ncols=True,
+                   mininterval=1.0)
+        last_eval = None
+        u0, t_bar = self.agent.updates, time.time()
+        try:
+            while self.step < total:
+                self.env.sim.goal_distance = self.goal_distance()
+                a = self._act(self.obs)
+                next_obs, r, term, trunc, info = self.env.step(a)
+                real_next = next_obs
+                if "final_obs" in info:
+                    real_next = np.where(info["_final_obs"][:, None], info["final_obs"], next_obs)
+                # a truncation bootstraps: only goal and collision are terminal (done = 1)
+                self.H.add(self.obs, a, r, real_next, term.astype(np.float32))
+                self.ep_return += r
+                for k in np.flatnonzero(term | trunc):
+                    code = int(info["end"][k])
+                    self.window[("", "goal", "collision", "timeout")[code]] += 1
+                    self.window["returns"].append(float(self.ep_return[k]))
+                    self.recent.append(code)
+                    self.ep_return[k] = 0.0
+                    self.episodes += 1
+                self.obs = next_obs
+                prev = self.step
+                self.step += n
+                if self.step > tc.warmup_steps and len(self.H) >= self.cfg.buffer.h_batch:
+                    self.updates_due += n * tc.updates_per_step
+                    while self.updates_due >= 1.0:
+                        self._update()
+                        self.updates_due -= 1.0
+                crossed = lambda every: every > 0 and prev // every != self.step // every  # noqa: E731
+                if crossed(tc.log_every):
+                    self._log_window()
+                if crossed(tc.eval_every):
+                    last_eval = self.evaluate()
+                if crossed(tc.checkpoint_every):
+                    self.save()
+                bar.update(n)
+                if time.time() - t_bar > 2.0:
+                    dt = time.time() - t_bar
+                    sr = np.mean([c == 1 for c in self.recent]) if self.recent else 0.0
+                    bar.set_postfix({"upd/s": f"{(self.agent.updates - u0) / dt:.0f}", "success": f"{sr:.0%}",
+                                     "sigma": f"{self.sigma():.2f}"}, refresh=False)
+                    u0, t_bar = self.agent.updates, time.time()
+        finally:
+            bar.close()
+        w = self.window
+        if w["updates"] or w["goal"] + w["collision"] + w["timeout"]:
+            self._log_window()
+        if last_eval is None or last_eval["step"] != self.step:
+            last_eval = self.evaluate()
+        self.save()
+        summary = {"step": self.step, "updates": self.agent.updates, "wall": self.wall(), "final_eval": last_eval}
+        (self.out / "done.json").write_text(json.dumps(summary, indent=2))
+        self.tb.close()
+        self.metrics.close()
+        return summary
+
+
+def train(cfg: Config, out: str | Path, resume: bool = False, progress: bool = True,
+          total_steps: Optional[int] = None) -> dict:
+    """Train one run into ``out``; with ``resume`` continue from its last checkpoint."""
+    out = Path(out)
+    if not resume and (out / "checkpoints" / "state.pt").exists():
+        raise ConfigError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
+    t = Trainer(cfg, out, progress=progress)
+    if resume and not t.load() and progress:
+        print(f"expertnav: no checkpoint in {out}; starting a new run")
+    return t.run(total_steps)
+
+
+def train_command(config=None, out=None, steps=None, seed=None, resume=False, device=None) -> dict:
+    """`expertnav train`: load the config, apply command-line overrides, train, print a summary."""
+    overrides: dict = {"train": {}, "agent": {}}
+    if steps is not None:
+        overrides["train"]["steps"] = steps
+    if seed is not None:
+        overrides["train"]["seed"] = seed
+    if device is not None:
+        overrides["agent"]["device"] = device
+    cfg = load_config(config or DEFAULT_CONFIG, overrides)
+    summary = train(cfg, out, resume=resume)
+    ev = summary["final_eval"]
+    print(f"trained {summary['step']} env steps, {summary['updates']} updates in {summary['wall']:.0f} s; "
+          f"evaluation on {cfg.train.eval_episodes} pairs: success {ev['success']:.0%}, "
+          f"collision {ev['collision']:.0%}, timeout {ev['timeout']:.0%}")
+    return summary

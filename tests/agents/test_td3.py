@@ -1,0 +1,276 @@
+"""TD3 / DDPG: learning a one-step problem, the TFC weights training, target smoothing, clipped
+double Q, policy delay, and bit-identical resume from ``state_dict``."""
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from expertnav.agents import DDPG, TD3, make_agent
+from expertnav.agents.td3 import FastAdam
+from expertnav.config import AgentConfig
+
+B = 42
+TARGET = np.array([0.4, -0.6], np.float32)  # the best action of the one-step problem
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def _obs(rng, n):
+    o = np.empty((n, 24), np.float32)
+    o[:, :20] = rng.uniform(0.3, 10, (n, 20))
+    o[:, 20] = rng.uniform(0, 10, n)
+    o[:, 21] = rng.uniform(-np.pi, np.pi, n)
+    o[:, 22:] = rng.uniform(-1, 1, (n, 2))
+    return o
+
+
+def bandit_batch(rng, n=B):
+    """One-step problem: r = -|a - TARGET|^2, always terminal."""
+    act = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+    return {"obs": _obs(rng, n), "act": act, "rew": -((act - TARGET) ** 2).sum(1),
+            "next_obs": _obs(rng, n), "done": np.ones(n, np.float32)}
+
+
+def random_batch(rng, n=B):
+    return {"obs": _obs(rng, n), "act": rng.uniform(-1, 1, (n, 2)).astype(np.float32),
+            "rew": rng.normal(size=n).astype(np.float32), "next_obs": _obs(rng, n),
+            "done": (rng.random(n) < 0.3).astype(np.float32)}
+
+
+def _params(module):
+    return {k: v.detach().clone() for k, v in module.state_dict().items()}
+
+
+def _changed(before, module):
+    return {k for k, v in module.state_dict().items() if not torch.equal(before[k], v)}
+
+
+def test_make_agent_dispatch_and_config():
+    assert isinstance(make_agent(AgentConfig(algo="td3"), 0), TD3)
+    ddpg = make_agent(AgentConfig(algo="ddpg"), 0)
+    assert isinstance(ddpg, DDPG) and ddpg.critic.n == 1 and ddpg.policy_delay == 1
+    with pytest.raises(ValueError):
+        make_agent(AgentConfig(algo="sac"), 0)
+    # the seed fixes the initial weights
+    a, b, c = (make_agent(AgentConfig(), s) for s in (3, 3, 4))
+    assert torch.equal(a.actor.decoder[0].weight, b.actor.decoder[0].weight)
+    assert not torch.equal(a.actor.decoder[0].weight, c.actor.decoder[0].weight)
+    # targets start equal to the online networks
+    assert torch.equal(a.critic_target.linear_state.weight, a.critic.linear_state.weight)
+
+
+def test_act_shapes_and_range():
+    agent = make_agent(AgentConfig(), 0)
+    rng = np.random.default_rng(0)
+    a = agent.act(_obs(rng, 5))
+    assert a.shape == (5, 2) and a.dtype == np.float32
+    assert np.all(np.abs(a) <= 1)
+    one = agent.act(_obs(rng, 1)[0])
+    assert one.shape == (2,)
+    obs = _obs(rng, 3)
+    assert np.array_equal(agent.act(obs), agent.act(obs))  # deterministic
+
+
+def test_update_stats_and_tfc_weights_train():
+    agent = make_agent(AgentConfig(), 0)
+    rng = np.random.default_rng(1)
+    before = _params(agent.critic)
+    info = agent.update(random_batch(rng))
+    assert set(info) >= {"critic_loss", "actor_loss", "q_mean", "q_max"}
+    assert info["actor_loss"] is None  # update 1 of policy_delay 2
+    assert np.isfinite(info["critic_loss"]) and info["q_max"] >= info["q_mean"]
+    changed = _changed(before, agent.critic)
+    for name in ("linear_state.weight", "linear_action.weight", "linear_action.bias", "fc.weight",
+                 "encoder_external_0.weight", "out.weight"):
+        assert name in changed, name
+    # both members of the twin critic train
+    w0 = before["linear_state.weight"]
+    w1 = agent.critic.linear_state.weight.detach()
+    assert not torch.equal(w0[0], w1[0]) and not torch.equal(w0[1], w1[1])
+    info = agent.update(random_batch(rng))
+    assert info["actor_loss"] is not None and np.isfinite(info["actor_loss"])
+
+
+def test_q_stats_are_critic_1_on_the_batch():
+    agent = make_agent(AgentConfig(), 0)
+    batch = random_batch(np.random.default_rng(2))
+    with torch.no_grad():
+        q1 = agent.critic.q1(torch.from_numpy(batch["obs"]), torch.from_numpy(batch["act"]))
+    info = agent.update(batch)
+    assert info["q_mean"] == pytest.approx(q1.mean().item(), rel=1e-5, abs=1e-6)
+    assert info["q_max"] == pytest.approx(q1.max().item(), rel=1e-5, abs=1e-6)
+
+
+def test_policy_delay_actor_and_targets_update_every_second_step():
+    agent = make_agent(AgentConfig(policy_delay=2), 0)
+    rng = np.random.default_rng(3)
+    for k in range(1, 7):
+        actor0, at0, ct0 = _params(agent.actor), _params(agent.actor_target), _params(agent.critic_target)
+        info = agent.update(random_batch(rng))
+        on_schedule = k % 2 == 0
+        assert (info["actor_loss"] is not None) == on_schedule
+        assert bool(_changed(actor0, agent.actor)) == on_schedule
+        assert bool(_changed(at0, agent.actor_target)) == on_schedule
+        assert bool(_changed(ct0, agent.critic_target)) == on_schedule
+    assert agent.updates == 6
+    ddpg = make_agent(AgentConfig(algo="ddpg", policy_delay=2), 0)
+    for _ in range(2):
+        a0 = _params(ddpg.actor)
+        assert ddpg.update(random_batch(rng))["actor_loss"] is not None
+        assert _changed(a0, ddpg.actor)
+
+
+def test_soft_update_is_polyak_with_tau():
+    agent = make_agent(AgentConfig(tau=0.25), 0)
+    rng = np.random.default_rng(4)
+    t0 = agent.critic_target.fc.weight.detach().clone()
+    agent.update(random_batch(rng))
+    agent.update(random_batch(rng))  # actor + soft update
+    w = agent.critic.fc.weight.detach()
+    assert torch.allclose(agent.critic_target.fc.weight, 0.75 * t0 + 0.25 * w, atol=1e-6)
+
+
+class _Spy(torch.nn.Module):
+    """Records the actions a critic target is queried with."""
+
+    def __init__(self, inner):
+        super().__init__()
+        self.inner, self.acts, self.qs = inner, [], []
+
+    def forward(self, obs, act, member=None):
+        q = self.inner(obs, act, member)
+        self.acts.append(act.clone())
+        self.qs.append(q.clone())
+        return q
+
+
+def test_target_smoothing_clipped_noise_and_min_of_twins():
+    cfg = AgentConfig(policy_noise=5.0, noise_clip=0.1)  # huge noise: the clip decides
+    agent = make_agent(cfg, 0)
+    spy = agent.critic_target = _Spy(agent.critic_target)
+    batch = random_batch(np.random.default_rng(5))
+    batch["done"][:] = 0
+    with torch.no_grad():
+        a_det = agent.actor_target(torch.from_numpy(batch["next_obs"]))
+    info = agent.update(batch)
+    a_used, q = spy.acts[0], spy.qs[0]
+    diff = (a_used - a_det).abs()
+    assert diff.max() <= 0.1 + 1e-6  # noise clipped to noise_clip
+    assert (diff > 0.09).float().mean() > 0.5  # and mostly at the clip (sigma >> clip)
+    assert torch.all(a_used.abs() <= 1)
+    y = torch.from_numpy(batch["rew"]) + cfg.discount * q.min(0).values  # clipped double Q
+    assert info["target_q_mean"] == pytest.approx(y.mean().item(), rel=1e-5, abs=1e-5)
+
+    ddpg = make_agent(AgentConfig(algo="ddpg", policy_noise=5.0), 0)
+    spy = ddpg.critic_target = _Spy(ddpg.critic_target)
+    with torch.no_grad():
+        a_det = ddpg.actor_target(torch.from_numpy(batch["next_obs"]))
+    ddpg.update(batch)
+    assert torch.equal(spy.acts[0], a_det)  # DDPG: no smoothing
+
+
+def test_terminal_transitions_do_not_bootstrap():
+    agent = make_agent(AgentConfig(), 0)
+    batch = random_batch(np.random.default_rng(6))
+    batch["done"][:] = 1
+    info = agent.update(batch)
+    assert info["target_q_mean"] == pytest.approx(float(batch["rew"].mean()), abs=1e-6)
+    assert info["target_q_max"] == pytest.approx(float(batch["rew"].max()), abs=1e-6)
+
+
+@pytest.mark.parametrize("algo", ["td3", "ddpg"])
+def test_learns_one_step_problem(algo):
+    # actor_lr 1e-4: at 1e-3 the actor first follows the still-linear Q to a corner of [-1, 1]^2
+    # and sits in tanh saturation for a few hundred updates (TD3 gets out, DDPG slower)
+    agent = make_agent(AgentConfig(algo=algo, actor_lr=1e-4), 0)
+    rng = np.random.default_rng(7)
+    probe = _obs(np.random.default_rng(8), 64)
+    start_err = np.abs(agent.act(probe) - TARGET).max(axis=0)
+    for _ in range(300):
+        agent.update(bandit_batch(rng))
+    err = np.abs(agent.act(probe) - TARGET).max(axis=0)
+    assert np.all(start_err > 0.3), start_err
+    assert np.all(err < 0.12), err
+
+
+def test_state_dict_round_trip_is_bit_identical():
+    cfg = AgentConfig()
+    rng = np.random.default_rng(9)
+    batches = [random_batch(rng) for _ in range(8)]
+    a = make_agent(cfg, 0)
+    for bt in batches[:3]:  # an odd count: the resumed agent must keep the delay phase
+        a.update(bt)
+    state = a.state_dict()
+    b = make_agent(cfg, 123)  # different weights until loaded
+    b.load_state_dict(copy.deepcopy(state))
+    assert b.updates == 3
+    infos_a = [a.update(bt) for bt in batches[3:]]
+    infos_b = [b.update(bt) for bt in batches[3:]]
+    assert infos_a == infos_b  # includes the smoothing noise stream
+    for name in ("actor", "critic", "actor_target", "critic_target"):
+        sa, sb = getattr(a, name).state_dict(), getattr(b, name).state_dict()
+        for k in sa:
+            assert torch.equal(sa[k], sb[k]), (name, k)
+    for oa, ob in ((a.actor_opt, b.actor_opt), (a.critic_opt, b.critic_opt)):
+        for pa, pb in zip(oa.state.values(), ob.state.values()):
+            for k in pa:
+                assert torch.equal(pa[k], pb[k]), k
+    # the snapshot is a copy: training after state_dict() does not change it
+    assert not torch.equal(state["actor"]["decoder.0.weight"], a.actor.state_dict()["decoder.0.weight"])
+    with pytest.raises(ValueError):
+        make_agent(dataclasses.replace(cfg, algo="ddpg"), 0).load_state_dict(state)
+
+
+def test_batch_accepts_tensors_and_column_shapes():
+    rng = np.random.default_rng(10)
+    batch = random_batch(rng)
+    a, b = make_agent(AgentConfig(), 0), make_agent(AgentConfig(), 0)
+    tb = {k: torch.from_numpy(v) for k, v in batch.items()}
+    tb["rew"], tb["done"] = tb["rew"][:, None], tb["done"][:, None]
+    assert a.update(batch) == b.update(tb)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+def test_cuda_update_and_act():
+    agent = make_agent(AgentConfig(device="cuda"), 0)
+    rng = np.random.default_rng(11)
+    for _ in range(4):
+        info = agent.update(random_batch(rng))
+    assert np.isfinite(info["critic_loss"])
+    assert agent.act(_obs(rng, 3)).shape == (3, 2)
+    assert agent.critic.linear_state.weight.is_cuda
+    # a CUDA checkpoint resumes bit-identically on CUDA too
+    other = make_agent(AgentConfig(device="cuda"), 1)
+    other.load_state_dict(agent.state_dict())
+    batch = random_batch(rng)
+    assert agent.update(batch) == other.update(batch)
+
+
+def test_fast_adam_matches_torch_fused_adam_bit_for_bit():
+    torch.manual_seed(0)
+    ref_p = [torch.nn.Parameter(torch.randn(30, 20)), torch.nn.Parameter(torch.randn(20))]
+    our_p = [torch.nn.Parameter(p.detach().clone()) for p in ref_p]
+    ref = torch.optim.Adam(ref_p, lr=1e-2, fused=True)
+    ours = FastAdam(our_p, lr=1e-2)
+    for step in range(6):
+        grads = [torch.randn_like(p) for p in ref_p]
+        ref.zero_grad()
+        ours.zero_grad()
+        for p, q, g in zip(ref_p, our_p, grads):
+            p.grad, q.grad = g.clone(), g.clone()
+        ref.step()
+        ours.step()
+        if step == 2:  # reload mid-way: the cached state must follow
+            ours.load_state_dict(ours.state_dict())
+        for p, q in zip(ref_p, our_p):
+            assert torch.equal(p, q), step
+    assert ours.state[our_p[0]]["step"].item() == 6

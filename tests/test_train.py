@@ -1,0 +1,76 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from expertnav.config import ConfigError, load_config
+from expertnav.train import Trainer, train
+
+
+def _cfg(tmp_path, **train_kw):
+    from expertnav.demos.collect import collect
+
+    demos = tmp_path / "demos"
+    if not demos.exists():
+        collect(expert="scripted", world="expert_hall", n=3, seed=0, out=demos)
+    t = {"steps": 400, "warmup_steps": 100, "log_every": 100, "checkpoint_every": 200, "eval_episodes": 4}
+    t.update(train_kw)
+    return load_config(None, {"env": {"num_envs": 2},
+                              "buffer": {"capacity": 5000, "h_batch": 8, "e_batch": 2, "demos": str(demos)},
+                              "train": t})
+
+
+def _params(actor):
+    return torch.cat([p.detach().flatten() for p in actor.parameters()])
+
+
+def test_run_folder_contents(tmp_path):
+    out = tmp_path / "run"
+    summary = train(_cfg(tmp_path), out, progress=False)
+    assert summary["step"] == 400 and summary["updates"] == 300 * 1
+    for f in ("config.yaml", "metrics.jsonl", "done.json", "checkpoints/latest.pt", "checkpoints/state.pt"):
+        assert (out / f).exists(), f
+    assert list((out / "tb").glob("events.out.tfevents.*"))
+    recs = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    train_recs = [r for r in recs if r["kind"] == "train"]
+    assert [r["step"] for r in train_recs][:4] == [100, 200, 300, 400]
+    assert all(r["q_mean"] is not None and r["q_max"] >= r["q_mean"] for r in train_recs[1:])
+    assert any(r["kind"] == "eval" for r in recs)
+    cfg = yaml.safe_load((out / "config.yaml").read_text())
+    assert cfg["buffer"]["e_batch"] == 2 and cfg["reward"]["name"] == "expert"
+    pol = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
+    assert set(pol) >= {"actor", "config", "coefficients"}
+    with pytest.raises(ConfigError, match="already holds a run"):
+        train(_cfg(tmp_path), out, progress=False)
+
+
+def test_resume_equals_uninterrupted(tmp_path):
+    cfg = _cfg(tmp_path)
+    full = Trainer(cfg, tmp_path / "full", progress=False)
+    full.run()
+    part = Trainer(cfg, tmp_path / "part", progress=False)
+    part.run(total_steps=200)  # stands in for a run killed after its checkpoint at step 200
+    resumed = Trainer(cfg, tmp_path / "part", progress=False)
+    assert resumed.load() and resumed.step == 200
+    resumed.run()
+    assert resumed.step == full.step == 400
+    assert torch.equal(_params(resumed.agent.actor), _params(full.agent.actor))
+    assert torch.equal(_params(resumed.agent.critic), _params(full.agent.critic))
+    assert np.array_equal(resumed.obs, full.obs)
+    assert len(resumed.H) == len(full.H)
+
+
+def test_resume_refuses_other_config(tmp_path):
+    part = Trainer(_cfg(tmp_path), tmp_path / "r", progress=False)
+    part.run(total_steps=200)
+    other = Trainer(_cfg(tmp_path, expl_noise_start=0.9), tmp_path / "r", progress=False)
+    with pytest.raises(ConfigError, match="differs"):
+        other.load()
+
+
+def test_expert_buffer_requires_demos(tmp_path):
+    cfg = load_config(None, {"buffer": {"e_batch": 2, "demos": None}})
+    with pytest.raises(ConfigError, match="buffer.demos"):
+        Trainer(cfg, tmp_path / "x", progress=False)
