@@ -203,6 +203,14 @@ class RewardConfig:
     r_collision: float = -100.0
     """r_c of eq 18."""
 
+    def validate(self) -> None:
+        from expertnav.rewards import REGISTRY
+
+        if self.name not in REGISTRY:
+            raise ValueError(f"name must be one of {sorted(REGISTRY)}, got {self.name!r}")
+        if self.fit not in ("ratio_mean", "least_squares"):
+            raise ValueError(f"fit must be 'ratio_mean' or 'least_squares', got {self.fit!r}")
+
 
 @dataclasses.dataclass
 class AgentConfig:
@@ -228,6 +236,10 @@ class AgentConfig:
     """Scale observations inside the network (lidar / 10, delta / 10, theta / pi)."""
     device: str = "cpu"
     """'cpu' or 'cuda'."""
+
+    def validate(self) -> None:
+        if self.algo not in ("td3", "ddpg"):
+            raise ValueError(f"algo must be 'td3' or 'ddpg', got {self.algo!r}")
 
 
 @dataclasses.dataclass
@@ -282,6 +294,15 @@ class TrainConfig:
     """Seed of the evaluation pairs (fixed across methods and training seeds)."""
     threads: int = 1
     """torch.set_num_threads for the learner."""
+
+    def validate(self) -> None:
+        if self.warmup_policy not in ("random", "go_to_goal"):
+            raise ValueError(f"warmup_policy must be 'random' or 'go_to_goal', got {self.warmup_policy!r}")
+        if self.steps <= 0 or self.updates_per_step < 0 or self.log_every <= 0:
+            raise ValueError("steps > 0, updates_per_step >= 0 and log_every > 0 are required")
+        lo, hi = self.curriculum_start
+        if not 0 <= lo <= hi:
+            raise ValueError(f"curriculum_start must be [min, max] with 0 <= min <= max, got {list(self.curriculum_start)}")
 
 
 @dataclasses.dataclass
