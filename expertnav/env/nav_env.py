@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 from expertnav.config import SimConfig
-from expertnav.constants import MAX_RANGE, OBS_DIM, R_COLLISION, R_GOAL, action_to_command
+from expertnav.constants import MAX_RANGE, OBS_DIM, R_COLLISION, R_GOAL
 from expertnav.sim import BatchSim, StepResult
 from expertnav.worlds import World
 
@@ -28,6 +28,22 @@ def observation_space() -> gym.spaces.Box:
 
 def action_space() -> gym.spaces.Box:
     return gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+
+def commands(actions, n: int) -> np.ndarray:
+    """The executed commands (n, 2) of actor actions: ``action_to_command(np.clip(a, -1, 1))``
+    (v = (a0 + 1) / 2, w = a1), the same float64 arithmetic with fewer temporaries."""
+    a = np.asarray(actions, dtype=np.float64).reshape(n, 2)
+    if n == 1:  # Python floats: no ufunc dispatch for two numbers (NaN passes through as in np.clip)
+        a0, a1 = a[0].tolist()
+        a0 = -1.0 if a0 < -1.0 else (1.0 if a0 > 1.0 else a0)
+        a1 = -1.0 if a1 < -1.0 else (1.0 if a1 > 1.0 else a1)
+        return np.array([[(a0 + 1.0) * 0.5, a1]])
+    a = np.minimum(np.maximum(a, -1.0), 1.0)
+    v = a[:, 0]
+    v += 1.0
+    v *= 0.5
+    return a
 
 
 def end_reason(res: StepResult, k: int) -> Optional[str]:
@@ -82,15 +98,20 @@ class NavEnv(gym.Env):
         return obs[0].copy(), info
 
     def step(self, action):
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(1, 2), -1.0, 1.0)
-        obs_prev = self.sim.obs.copy()
-        res = self.sim.step(action_to_command(a))
-        r = self.reward_fn(obs_prev, res.vw, res.obs, res.goal, res.collision)
+        sim = self.sim
+        vw = commands(action, 1)
+        if self.reward_fn is sparse_reward:  # eq 18 terminals only: no need for the previous obs
+            res = sim.step(vw)
+            r = R_GOAL if res.goal[0] else (R_COLLISION if res.collision[0] else 0.0)
+        else:
+            obs_prev = sim.obs.copy()
+            res = sim.step(vw)
+            r = float(np.asarray(self.reward_fn(obs_prev, res.vw, res.obs, res.goal, res.collision)).reshape(-1)[0])
         self._trail.append(res.pose[0, :2].copy())
         if self.render_mode == "human":
             self.render()
-        return (res.obs[0].copy(), float(np.asarray(r).reshape(-1)[0]), bool(res.terminated[0]),
-                bool(res.truncated[0]), step_info(self.sim, res, 0))
+        return (res.obs[0], r, bool(res.goal[0] or res.collision[0]), bool(res.truncated[0]),
+                step_info(sim, res, 0))
 
     def render(self):
         from expertnav.env.render import Renderer

@@ -15,8 +15,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from expertnav.config import SimConfig
-from expertnav.constants import action_to_command
-from expertnav.env.nav_env import RewardFn, action_space, observation_space, sparse_reward
+from expertnav.constants import R_COLLISION, R_GOAL
+from expertnav.env.nav_env import RewardFn, action_space, commands, observation_space, sparse_reward
 from expertnav.sim import BatchSim
 from expertnav.worlds import World
 
@@ -55,20 +55,28 @@ class NavVectorEnv(VectorEnv):
         return obs.copy(), {"pose": self.sim.pose.copy(), "goal": self.sim.goal.copy()}
 
     def step(self, actions):
-        a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 2), -1.0, 1.0)
-        obs_prev = self.sim.obs.copy()
-        res = self.sim.step(action_to_command(a))
-        rew = np.asarray(self.reward_fn(obs_prev, res.vw, res.obs, res.goal, res.collision), dtype=np.float64)
-        done = res.done
-        end = np.select([res.goal, res.collision, res.truncated], [1, 2, 3], 0)
+        sim = self.sim
+        vw = commands(actions, self.num_envs)
+        obs_prev = None if self.reward_fn is sparse_reward else sim.obs.copy()
+        res = sim.step(vw)
+        goal, collision, truncated = res.goal, res.collision, res.truncated
+        if obs_prev is None:
+            rew = np.where(goal, R_GOAL, np.where(collision, R_COLLISION, 0.0))
+        else:
+            rew = np.asarray(self.reward_fn(obs_prev, res.vw, res.obs, goal, collision), dtype=np.float64)
+        terminated = goal | collision
+        done = terminated | truncated
+        end = goal.astype(np.int64)  # END_CODES index; the three flags exclude each other
+        end[collision] = 2
+        end[truncated] = 3
         info = {"pose": res.pose, "l_min": res.l_min, "v": res.vw[:, 0], "w": res.vw[:, 1],
-                "goal": self.sim.goal.copy(), "end": end}
+                "goal": sim.goal.copy(), "end": end}
         obs = res.obs
         if done.any():
-            info["final_obs"] = res.obs.copy()
-            info["_final_obs"] = done.copy()
-            obs = self.sim.reset(mask=done).copy()
-        return obs, rew, res.terminated.copy(), res.truncated.copy(), info
+            info["final_obs"] = obs
+            info["_final_obs"] = done
+            obs = sim.reset(mask=done).copy()
+        return obs, rew, terminated, truncated, info
 
     def render(self):
         if self.render_mode != "rgb_array":

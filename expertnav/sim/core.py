@@ -6,12 +6,19 @@ counter-based range noise, bagging into 20 bags, and the episode-end checks of S
 goal when delta < 0.3 m; collision when l_min < 0.3 m or the 0.25 m body overlaps an obstacle
 (the lidar is blind behind the robot); truncation at ``max_steps``. There is no auto-reset: the
 caller resets finished environments with ``reset(mask=...)``.
+
+Backends (``SimConfig.backend``): 'numpy' steps with the vectorized reference code of this module
+(:func:`unicycle`, :func:`~expertnav.sim.lidar.cast_numpy`, :func:`~expertnav.sim.noise.gaussian`,
+:meth:`BatchSim.body_overlap`); 'numba' with the fused serial kernel
+:func:`expertnav.sim.kernels.sense_step`, which gives the same results to rounding. Resets are the
+same in both: :func:`expertnav.sim.kernels.spawn` places the movers and samples start and goal,
+each env from uniforms of its own generator (``rng(k)``), with the constraints of
+:mod:`expertnav.sim.spawn`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Optional, Sequence
 
 import numpy as np
@@ -20,9 +27,10 @@ from expertnav.config import SimConfig
 from expertnav.constants import DT, ETA_DELTA, ETA_L, MAX_RANGE, N_BEAMS, OBS_DIM, ROBOT_RADIUS, V_MAX, W_MAX
 from expertnav.sim.geometry import (Primitives, mover_obstacle, mover_radius, obstacles_to_primitives,
                                     point_segment_distance)
+from expertnav.sim import kernels
 from expertnav.sim.lidar import KERNELS, bag_scan, channel_slopes
-from expertnav.sim.noise import gaussian, seed_key
-from expertnav.sim.spawn import sample_free, sample_start_goal
+from expertnav.sim.noise import gaussian, normal_table, seed_key
+from expertnav.sim.spawn import SpawnError, spawn_grid
 from expertnav.worlds import Obstacle, World, load_world
 
 
@@ -66,6 +74,52 @@ class StepResult:
         return self.goal | self.collision | self.truncated
 
 
+
+#: uniforms drawn from an env's generator per reset (more are drawn when a reset needs them)
+RESET_UNIFORMS = 256
+
+
+def _simple(s: np.ndarray) -> bool:
+    """Whether the closed outline of segments s (K, 4), in order, is simple: no two non-adjacent
+    edges meet."""
+    k = s.shape[0]
+
+    def orient(ax, ay, bx, by, cx, cy):
+        return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+    for i in range(k):
+        for j in range(i + 2, k):
+            if i == 0 and j == k - 1:
+                continue  # adjacent through the closing vertex
+            a, b = s[i], s[j]
+            d1 = orient(b[0], b[1], b[2], b[3], a[0], a[1])
+            d2 = orient(b[0], b[1], b[2], b[3], a[2], a[3])
+            d3 = orient(a[0], a[1], a[2], a[3], b[0], b[1])
+            d4 = orient(a[0], a[1], a[2], a[3], b[2], b[3])
+            if d1 * d2 <= 0 and d3 * d4 <= 0:
+                if d1 == d2 == d3 == d4 == 0:  # collinear: do their extents overlap?
+                    lo_a, hi_a = sorted((a[0], a[2])) if a[0] != a[2] else sorted((a[1], a[3]))
+                    lo_b, hi_b = sorted((b[0], b[2])) if a[0] != a[2] else sorted((b[1], b[3]))
+                    if hi_a < lo_b or hi_b < lo_a:
+                        continue
+                return False
+    return True
+
+
+def _outline_orientation(segs: np.ndarray, shape: np.ndarray, n_shapes: int) -> np.ndarray:
+    """(S,) +1 / -1 for a segment of a counter-clockwise / clockwise simple closed outline, 0 for an
+    open segment or an outline that is degenerate or crosses itself (whose back faces the kernel
+    then does not skip)."""
+    orient = np.zeros(segs.shape[0], dtype=np.int64)
+    for k in range(n_shapes):
+        sel = shape == k
+        s = segs[sel]
+        area = float(np.sum(s[:, 0] * s[:, 3] - s[:, 2] * s[:, 1]))
+        if area != 0 and _simple(s):
+            orient[sel] = 1 if area > 0 else -1
+    return orient
+
+
 class BatchSim:
     """N robots in one world. See docs/ARCHITECTURE.md for the API."""
 
@@ -77,6 +131,7 @@ class BatchSim:
         self.num_envs = n = int(num_envs)
         self.goal_distance = tuple(goal_distance or self.world.spawn.goal_distance)
         self._cast = KERNELS[self.cfg.backend]
+        self._fast = self.cfg.backend == "numba" and kernels.numba is not None
         self._slopes = channel_slopes(self.cfg.lidar_mode)
         static = obstacles_to_primitives(self.world.obstacles)
         self.static = static
@@ -95,6 +150,32 @@ class BatchSim:
         first = static.n_shapes
         self.shape = np.concatenate([static.shape, np.repeat(np.arange(first, first + n_box), 4)])
         self.mover_pose = np.zeros((n, len(self.movers), 3))
+        # movers as the spawn kernel sees them: a box's outline sits at segs[:, off:off + 4]
+        mv = self.movers
+        box = [m.type == "box" for m in mv]
+        offs, bi, ci = [], 0, 0
+        for b in box:
+            offs.append(s0 + 4 * bi if b else c0 + ci)
+            bi, ci = bi + b, ci + (not b)
+        half = [(m.size[0] / 2, m.size[1] / 2) if b else (0.0, 0.0) for m, b in zip(mv, box)]
+        radius = [mover_radius(m) for m in mv]
+        self._mv = dict(
+            m_box=np.array(box, dtype=np.bool_), m_hw=np.array([h[0] for h in half]),
+            m_hh=np.array([h[1] for h in half]), m_R=np.array(radius, dtype=np.float64),
+            m_rin=np.array([min(h) if b else m.radius for m, h, b in zip(mv, half, box)], dtype=np.float64),
+            m_rad=np.array([m.radius for m in mv], dtype=np.float64),
+            m_height=np.array([m.height for m in mv], dtype=np.float64), m_off=np.array(offs, dtype=np.int64),
+            m_clear=np.array([r + 0.3 for r in radius], dtype=np.float64),
+            m_avoid=np.array([2 * r + 0.8 for r in radius], dtype=np.float64))
+        self._placed = np.zeros(n, dtype=bool)  # movers placed at least once in env k
+        self._spawn_args = None  # the spawn kernel's world data, built at the first reset that samples
+        self._n_shapes = first + n_box
+        # the 2-D ray cast may skip a closed outline's back faces: the kernel needs their orientation
+        # (a mover box's outline is counter-clockwise, as Obstacle.polygon() lists it)
+        self._orient = np.concatenate([_outline_orientation(static.segs, static.shape, static.n_shapes),
+                                       np.ones(4 * n_box, dtype=np.int64)])
+        self._table = normal_table()
+        self._all = np.arange(n, dtype=np.int64)
         # state
         self.pose = np.zeros((n, 3))
         self.goal = np.zeros((n, 2))
@@ -102,6 +183,10 @@ class BatchSim:
         self.steps = np.zeros(n, dtype=np.int64)
         self.scan = np.full((n, N_BEAMS), MAX_RANGE)
         self.obs = np.zeros((n, OBS_DIM), dtype=np.float32)
+        self._lmin = np.zeros(n)
+        self._f_goal = np.zeros(n, dtype=bool)
+        self._f_coll = np.zeros(n, dtype=bool)
+        self._f_trunc = np.zeros(n, dtype=bool)
         self._rngs: list[np.random.Generator] = []
         self._keys = np.zeros(n, dtype=np.uint64)
         self._counters = np.zeros(n, dtype=np.int64)
@@ -133,27 +218,44 @@ class BatchSim:
         """The movers of env k as placed, as static obstacles (for demo headers and replays)."""
         return [mover_obstacle(m, *self.mover_pose[k, i]) for i, m in enumerate(self.movers)]
 
-    def _place_movers(self, k: int) -> None:
-        s0, c0 = self.static.segs.shape[0], self.static.circles.shape[0]
-        rng = self._rngs[k]
-        placed = np.zeros((0, 2))
-        bi = ci = 0
-        for i, m in enumerate(self.movers):
-            r = mover_radius(m)
-            p = sample_free(self.world, self.static, rng, clear=r + 0.3, avoid=placed, avoid_dist=2 * r + 0.8)
-            yaw = rng.uniform(-math.pi, math.pi)
-            self.mover_pose[k, i] = (p[0], p[1], yaw)
-            placed = np.vstack([placed, p])
-            ob = mover_obstacle(m, p[0], p[1], yaw)
-            pr = obstacles_to_primitives([ob])
-            if m.type == "circle":
-                self.circles[k, c0 + ci] = pr.circles[0]
-                self.circ_h[k, c0 + ci] = m.height
-                ci += 1
-            else:
-                self.segs[k, s0 + 4 * bi: s0 + 4 * bi + 4] = pr.segs
-                self.seg_h[k, s0 + 4 * bi: s0 + 4 * bi + 4] = m.height
-                bi += 1
+    def _spawn(self, idx: np.ndarray, movers: bool, start_goal: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Place the movers of envs ``idx`` (if ``movers``) and sample their start poses and goals
+        (if ``start_goal``; returned as (K, 3), (K, 2)), each env from its own generator."""
+        fixed = self._spawn_args
+        if fixed is None:  # the world's spawn data: built once, read-only
+            g, st, mv = spawn_grid(self.world, self.static), self.static, self._mv
+            fixed = self._spawn_args = (
+                g.regions, g.cdf, st.segs, st.shape, st.n_shapes, st.circles, g.grid, g.x0, g.y0, g.h, g.margin,
+                mv["m_box"], mv["m_hw"], mv["m_hh"], mv["m_R"], mv["m_rin"], mv["m_rad"], mv["m_height"],
+                mv["m_off"], mv["m_clear"], mv["m_avoid"], float(self.world.spawn.clearance))
+        k_n = idx.size
+        u = np.empty((k_n, RESET_UNIFORMS))
+        rngs = self._rngs
+        for j, k in enumerate(idx.tolist()):
+            rngs[k].random(out=u[j])
+        start, goal = np.empty((k_n, 3)), np.empty((k_n, 2))
+        status = np.empty(k_n, dtype=np.int64)
+        dmin, dmax = float(self.goal_distance[0]), float(self.goal_distance[1])
+        placed = np.ones(k_n, dtype=np.bool_) if movers else self._placed[idx]
+        state = (self.mover_pose, self.segs, self.seg_h, self.circles, self.circ_h)
+        kernels.spawn(idx, u, np.full(k_n, RESET_UNIFORMS, dtype=np.int64), movers, start_goal, *fixed, dmin, dmax,
+                      placed, *state, start, goal, status)
+        if status.any():
+            for j in np.flatnonzero(status == kernels.NEED_MORE):  # rare: a reset that needs more uniforms
+                buf = u[j]
+                while status[j] == kernels.NEED_MORE:
+                    buf = np.concatenate([buf, rngs[idx[j]].random(buf.size)])
+                    kernels.spawn(idx[j:j + 1], buf[None, :], np.array([buf.size], dtype=np.int64), movers,
+                                  start_goal, *fixed, dmin, dmax, placed[j:j + 1], *state, start[j:j + 1],
+                                  goal[j:j + 1], status[j:j + 1])
+            if (status == kernels.MOVER_FAILED).any():
+                raise SpawnError(f"{self.world.source}: no free place for a mover after {kernels.MOVER_TRIES} tries")
+            if (status == kernels.START_GOAL_FAILED).any():
+                raise SpawnError(f"{self.world.source}: no start/goal pair {dmin}-{dmax} m apart with clearance "
+                                 f"{self.world.spawn.clearance} m")
+        if movers:
+            self._placed[idx] = True
+        return start, goal
 
     # ------------------------------------------------------------------ reset and step
     def reset(self, mask: Optional[np.ndarray] = None, seeds: Optional[Sequence[int]] = None,
@@ -165,36 +267,36 @@ class BatchSim:
         goal (default: the world's fixed ones, else sampled with clearance and goal distance).
         Movers are relocated unless ``place_movers`` is False.
         """
-        mask = np.ones(self.num_envs, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
-        idx = np.flatnonzero(mask)
+        idx = self._all if mask is None else np.flatnonzero(mask)
         if seeds is not None:
-            self.seed(seeds, mask)
+            self.seed(seeds, None if mask is None else mask)
         if start is not None:
             start = np.asarray(start, dtype=np.float64).reshape(idx.size, 3)
         if goal is not None:
             goal = np.asarray(goal, dtype=np.float64).reshape(idx.size, 2)
-        for j, k in enumerate(idx):
-            if place_movers and self.movers:
-                self._place_movers(k)
-            s, g = None, None
-            if start is None and goal is None and self.world.start is None and self.world.goal is None:
-                s, g = sample_start_goal(self.world, self.primitives(k), self._rngs[k], self.goal_distance)
-            else:
-                s = start[j] if start is not None else (np.asarray(self.world.start) if self.world.start else None)
-                g = goal[j] if goal is not None else (np.asarray(self.world.goal) if self.world.goal else None)
-                if s is None or g is None:
-                    s2, g2 = sample_start_goal(self.world, self.primitives(k), self._rngs[k], self.goal_distance)
-                    s = s2 if s is None else s
-                    g = g2 if g is None else g
-            self.pose[k], self.goal[k] = s, g
+        if idx.size == 0:
+            return self.obs
+        w = self.world
+        sample = (start is None and w.start is None) or (goal is None and w.goal is None)
+        movers = bool(place_movers and self.movers)
+        if movers or sample:
+            s_s, g_s = self._spawn(idx, movers, sample)
+        if start is None:
+            start = np.asarray(w.start, dtype=np.float64)[None] if w.start is not None else s_s
+        if goal is None:
+            goal = np.asarray(w.goal, dtype=np.float64)[None] if w.goal is not None else g_s
+        self.pose[idx] = start
+        self.goal[idx] = goal
         self.steps[idx] = 0
         self.last_cmd[idx] = 0.0
-        if idx.size:
-            self._sense(idx)
+        self._sense(idx)
         return self.obs
 
     def _sense(self, idx: np.ndarray) -> None:
         """Ray cast, add noise, bag and build observations for envs ``idx``."""
+        if self._fast:
+            self._kernel(idx, False, self.last_cmd)
+            return
         clean = self._cast(self.pose[idx], self.segs[idx], self.seg_h[idx], self.circles[idx], self.circ_h[idx],
                            self.cfg.mount_height, self._slopes)
         if self.cfg.lidar_noise > 0:
@@ -208,6 +310,13 @@ class BatchSim:
         obs[idx, 20] = np.hypot(d[:, 0], d[:, 1])
         obs[idx, 21] = wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - self.pose[idx, 2])
         obs[idx, 22:24] = self.last_cmd[idx]
+
+    def _kernel(self, idx: np.ndarray, move: bool, vw: np.ndarray) -> None:
+        kernels.sense_step(idx, move, vw, self.pose, self.last_cmd, self.steps, self.goal, self.cfg.max_steps,
+                           self.segs, self.seg_h, self._orient, self.shape, self._n_shapes, self.circles,
+                           self.circ_h, self.cfg.mount_height, self._slopes, self.cfg.lidar_noise, self._keys,
+                           self._counters, self._table, kernels.BEAM_COS, kernels.BEAM_SIN, self.scan, self.obs,
+                           self._lmin, self._f_goal, self._f_coll, self._f_trunc)
 
     def body_overlap(self) -> np.ndarray:
         """(N,) True where the 0.25 m body touches an obstacle (all around, not only the front)."""
@@ -223,13 +332,18 @@ class BatchSim:
 
     def step(self, vw: np.ndarray) -> StepResult:
         """Execute commands vw (N, 2) = (v m/s, w rad/s), clipped to [0, 1] x [-1, 1]."""
-        vw = np.asarray(vw, dtype=np.float64).reshape(self.num_envs, 2)
+        vw = np.ascontiguousarray(vw, dtype=np.float64).reshape(self.num_envs, 2)
+        if self._fast:
+            self._kernel(self._all, True, vw)
+            return StepResult(obs=self.obs.copy(), goal=self._f_goal.copy(), collision=self._f_coll.copy(),
+                              truncated=self._f_trunc.copy(), l_min=self._lmin.copy(), pose=self.pose.copy(),
+                              scan=self.scan.copy(), vw=self.last_cmd.copy())
         v = np.clip(vw[:, 0], 0.0, V_MAX)
         w = np.clip(vw[:, 1], -W_MAX, W_MAX)
         self.pose = unicycle(self.pose, v, w)
         self.last_cmd = np.stack([v, w], axis=1)
         self.steps += 1
-        self._sense(np.arange(self.num_envs))
+        self._sense(self._all)
         l_min = self.scan.min(axis=1)
         goal = self.obs[:, 20] < ETA_DELTA
         collision = ((l_min < ETA_L) | self.body_overlap()) & ~goal

@@ -2,7 +2,9 @@
 
 Two kernels compute the same ranges: :func:`cast_numpy`, the vectorized reference over
 (envs, beams, primitives), and :func:`cast_numba`, a compiled kernel that visits only the beams
-inside each obstacle's angular span. Tests hold them equal to 1e-9 m.
+inside each obstacle's angular span. Tests hold them equal to 1e-9 m. ``BatchSim``'s 'numba'
+backend casts inside its fused step kernel instead (:func:`expertnav.sim.kernels.sense_step`,
+the same ranges, with cheaper culling).
 
 Heights: a beam of elevation e from a lidar mounted at height z0 is at height
 z = z0 + d tan(e) at horizontal distance d. It returns from an obstacle face of height h when
