@@ -145,14 +145,14 @@ class OffPolicyAgent:
         self.critic = critic.to(self.device)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = FastAdam(self.actor.parameters(), cfg.actor_lr)
-        self.critic_opt = FastAdam(self.critic.parameters(), cfg.critic_lr)
         self.noise_rng = torch.Generator(device=self.device)
         self.noise_rng.manual_seed(self.seed + 1)
         self.updates = 0
         # (target, online) flat parameter vectors for the soft update
         self._flat = [(flatten_parameters(t), flatten_parameters(s)) for t, s in
                       ((self.actor_target, self.actor), (self.critic_target, self.critic))]
+        self.actor_opt = FastAdam(self.actor.parameters(), cfg.actor_lr)
+        self.critic_opt = FastAdam(self.critic.parameters(), cfg.critic_lr)
 
     def _policy_delay(self, cfg: AgentConfig) -> int:
         if cfg.policy_delay < 1:
