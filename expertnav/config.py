@@ -316,9 +316,24 @@ class Config:
     train: TrainConfig = dataclasses.field(default_factory=TrainConfig)
 
 
+def read_config_yaml(path: str | Path, _seen: tuple = ()) -> dict:
+    """A config file's mapping with its ``base:`` (a file relative to it) merged underneath."""
+    path = Path(path)
+    if path.resolve() in _seen:
+        raise ConfigError(f"{path}: 'base' includes itself")
+    data = read_yaml(path)
+    base = data.pop("base", None)
+    if base is None:
+        return data
+    if not isinstance(base, str):
+        raise ConfigError(f"{path}: base: expected a file name, got {base!r}")
+    return deep_update(read_config_yaml(path.parent / base, _seen + (path.resolve(),)), data)
+
+
 def load_config(path: str | Path | None = None, overrides: dict | None = None) -> Config:
-    """Load a :class:`Config` from YAML (missing keys take defaults); errors name the file."""
-    data = read_yaml(path) if path is not None else {}
+    """Load a :class:`Config` from YAML (missing keys take defaults; ``base: FILE`` is merged
+    underneath); errors name the file."""
+    data = read_config_yaml(path) if path is not None else {}
     if overrides:
         data = deep_update(data, overrides)
     return from_dict(Config, data, where=str(path) if path is not None else "config")

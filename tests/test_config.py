@@ -46,3 +46,13 @@ def test_shipped_configs_load(name):
     c = load_config(CONFIG_DIR / f"{name}.yaml")
     assert c.agent.algo == ("ddpg" if name.startswith("ddpg") else "td3")
     assert (c.buffer.e_batch > 0) == ("w_buffer" in name or name == "make_run")
+
+
+def test_base_file_is_merged_underneath(tmp_path):
+    (tmp_path / "base.yaml").write_text("agent: {actor_lr: 0.0003, critic_lr: 0.0003}\ntrain: {steps: 10}\n")
+    (tmp_path / "child.yaml").write_text("base: base.yaml\nagent: {algo: ddpg}\ntrain: {seed: 4}\n")
+    c = load_config(tmp_path / "child.yaml")
+    assert c.agent.algo == "ddpg" and c.agent.actor_lr == 0.0003 and c.train.steps == 10 and c.train.seed == 4
+    (tmp_path / "loop.yaml").write_text("base: loop.yaml\n")
+    with pytest.raises(ConfigError, match="includes itself"):
+        load_config(tmp_path / "loop.yaml")

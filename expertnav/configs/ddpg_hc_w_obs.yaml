@@ -1,5 +1,5 @@
 # DDPG variant of: H.C. w/ obs (eqs 21-22): r = v - |w| - r_obs, batch = 42 from H.
-env: {world: training_arena, num_envs: 4}
+base: recipe.yaml
 reward: {name: hc_obs}
 agent: {algo: ddpg}
 buffer: {h_batch: 42, e_batch: 0}

@@ -1,7 +1,7 @@
 # DDPG variant of: Ours w/ buffer (the paper's method): expert-feature reward, batch = 40 from H + 2 from E.
 # Coefficients and demonstrations come from `expertnav demos collect` + `expertnav fit`
 # (`make run` / `expertnav reproduce` produce both under their output folder).
-env: {world: training_arena, num_envs: 4}
+base: recipe.yaml
 reward: {name: expert, coefficients: runs/demos/coefficients.yaml}
 agent: {algo: ddpg}
 buffer: {h_batch: 40, e_batch: 2, demos: runs/demos}

@@ -1,5 +1,5 @@
 # H.C. w/ obs (eqs 21-22): r = v - |w| - r_obs, TD3, batch = 42 from H.
-env: {world: training_arena, num_envs: 4}
+base: recipe.yaml
 reward: {name: hc_obs}
 agent: {algo: td3}
 buffer: {h_batch: 42, e_batch: 0}

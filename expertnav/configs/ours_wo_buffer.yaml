@@ -1,5 +1,5 @@
 # Ours w/o buffer: expert-feature reward, TD3, batch = 42 from H.
-env: {world: training_arena, num_envs: 4}
+base: recipe.yaml
 reward: {name: expert, coefficients: runs/demos/coefficients.yaml}
 agent: {algo: td3}
 buffer: {h_batch: 42, e_batch: 0}

@@ -1,5 +1,5 @@
 # r2 (CANDIDATE for the paper's ref [39], see SPEC): progress to the goal, TD3, batch = 42 from H.
-env: {world: training_arena, num_envs: 4}
+base: recipe.yaml
 reward: {name: r2}
 agent: {algo: td3}
 buffer: {h_batch: 42, e_batch: 0}

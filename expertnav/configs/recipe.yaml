@@ -1,0 +1,21 @@
+# The training recipe shared by every method of the comparison (the methods differ only in
+# reward, buffer and algorithm). Paper defaults (TD3 0.2 / 0.5 / 2, tau 0.005, gamma 0.99, batch
+# 40 + 2 or 42, r_g 100, r_c -100, 500-step episodes) are the config defaults; the departures
+# below were measured (README, "Differences from the paper"): 16 envs at 0.25 updates per env
+# step, Adam 3e-4, a go-to-goal warm-up, a goal-distance curriculum, decaying exploration noise.
+# About 195k updates: ~50 minutes of one 2-core laptop CPU.
+env: {world: training_arena, num_envs: 16}
+agent: {algo: td3, actor_lr: 0.0003, critic_lr: 0.0003}
+train:
+  steps: 800000
+  warmup_steps: 20000
+  warmup_policy: go_to_goal
+  updates_per_step: 0.25
+  expl_noise_start: 0.5
+  expl_noise_end: 0.1
+  expl_noise_decay_steps: 240000
+  curriculum_steps: 160000
+  curriculum_start: [1.0, 2.5]
+  log_every: 8000
+  eval_every: 40000
+  checkpoint_every: 40000
