@@ -103,11 +103,18 @@ def save_policy_checkpoint(path: str | os.PathLike, actor: torch.nn.Module, conf
         "expertnav_version": __version__,
         **extra,
     }
+    return atomic_torch_save(payload, path)
+
+
+def atomic_torch_save(obj, path: str | os.PathLike) -> Path:
+    """torch.save to a temp file in the same folder, fsync, then rename over ``path``: a crash at
+    any moment leaves either the old file or the new one, never half a file."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as f:
-            torch.save(payload, f)
+            torch.save(obj, f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)

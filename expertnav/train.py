@@ -17,8 +17,6 @@ Checkpoints are atomic (temp file + rename): a kill at any moment leaves the las
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import time
 from collections import deque
 from pathlib import Path
@@ -30,6 +28,7 @@ import yaml
 
 from expertnav.agents import make_agent
 from expertnav.buffers import ExpertBuffer, MixedSampler, ReplayBuffer
+from expertnav.checkpoint import atomic_torch_save, save_policy_checkpoint
 from expertnav.config import Config, ConfigError, load_config, to_dict
 from expertnav.controllers import go_to_goal
 from expertnav.env import NavVectorEnv
@@ -37,22 +36,6 @@ from expertnav.rewards import reward_from_config
 from expertnav.rollout import rollout_pairs
 
 DEFAULT_CONFIG = Path(__file__).parent / "configs" / "ours_w_buffer.yaml"
-
-
-def atomic_save(obj, path: Path) -> None:
-    """torch.save to a temp file in the same folder, fsync, then rename over ``path``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(obj, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def build_expert_buffer(demos_dir: str | Path, reward_fn) -> ExpertBuffer:
@@ -164,15 +147,14 @@ class Trainer:
     # ------------------------------------------------------------------ checkpoints
     def save(self) -> None:
         ck = self.out / "checkpoints"
-        policy = {"actor": self.agent.actor.state_dict(), "config": to_dict(self.cfg),
-                  "coefficients": self._coefficients(), "step": self.step, "updates": self.agent.updates}
         state = {"agent": self.agent.state_dict(), "H": self.H.state_dict(), "sampler_rng": self.sampler.rng,
                  "rng": self.rng, "sim": self.env.sim, "obs": self.obs, "step": self.step,
                  "updates_due": self.updates_due, "episodes": self.episodes, "ep_return": self.ep_return,
                  "recent": list(self.recent), "window": self.window, "wall": self.wall(),
                  "torch_rng": torch.get_rng_state(), "config": to_dict(self.cfg)}
-        atomic_save(state, ck / "state.pt")
-        atomic_save(policy, ck / "latest.pt")
+        atomic_torch_save(state, ck / "state.pt")
+        save_policy_checkpoint(ck / "latest.pt", self.agent.actor, to_dict(self.cfg), self._coefficients(),
+                               step=self.step, updates=self.agent.updates)
 
     def load(self) -> bool:
         path = self.out / "checkpoints" / "state.pt"
