@@ -85,7 +85,7 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
         figs["learning"] = plot_learning_curves(named, out / "learning_curves.png", baseline=baseline or None)
         figs["q_wall"] = plot_q_curves(named, out / "fig6_fig7_q_wall.png", x="wall")
         figs["q_step"] = plot_q_curves(named, out / "fig6_fig7_q_steps.png", x="step")
-    md = [f"# expertnav: the paper's comparison\n",
+    md = ["# expertnav: the paper's comparison\n",
           f"{seeds} seed(s) per method; mean ± S.D. over seeds. Paper numbers from Cimurs & Merchán-Cruz "
           f"(Sensors 2022), Tables 3-5. r1 and r2 are *candidates* for the paper's refs [38], [39] (SPEC).\n",
           "## Expert feature coefficients (Table 3)\n", _coefficients_table(demos), ""]
@@ -168,7 +168,7 @@ def write_main_report(out: Path, run: Path, demos: Path, baseline: dict, wall: f
           f"Whole pipeline in {wall / 60:.1f} min: scripted demonstrations in expert_hall, coefficient fit, "
           f"TD3 'ours w/ buffer' trained {done.get('step', '?')} env steps / {done.get('updates', '?')} updates "
           f"in {done.get('wall', 0) / 60:.1f} min, evaluation.\n",
-          f"## Does it reach the goal?\n",
+          "## Does it reach the goal?\n",
           f"Deterministic policy on {n} fixed random start/goal pairs of training_arena, 1.5-6 m apart:\n",
           _table(["controller", "success", "collision", "timeout"],
                  [["**trained policy (ours w/ buffer)**", f"**{ev.get('success', float('nan')):.0%}**",

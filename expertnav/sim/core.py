@@ -28,7 +28,7 @@ from expertnav.constants import DT, ETA_DELTA, ETA_L, MAX_RANGE, N_BEAMS, OBS_DI
 from expertnav.sim.geometry import (Primitives, mover_obstacle, mover_radius, obstacles_to_primitives,
                                     point_segment_distance)
 from expertnav.sim import kernels
-from expertnav.sim.lidar import KERNELS, bag_scan, channel_slopes
+from expertnav.sim.lidar import bag_scan, cast_numpy, channel_slopes
 from expertnav.sim.noise import gaussian, normal_table, seed_key
 from expertnav.sim.spawn import SpawnError, spawn_grid
 from expertnav.worlds import Obstacle, World, load_world
@@ -130,7 +130,7 @@ class BatchSim:
         self.cfg.validate()
         self.num_envs = n = int(num_envs)
         self.goal_distance = tuple(goal_distance or self.world.spawn.goal_distance)
-        self._cast = KERNELS[self.cfg.backend]
+        self._cast = cast_numpy  # the reference path; 'numba' runs kernels.sense_step
         self._fast = self.cfg.backend == "numba" and kernels.numba is not None
         self._slopes = channel_slopes(self.cfg.lidar_mode)
         static = obstacles_to_primitives(self.world.obstacles)

@@ -1,10 +1,9 @@
 """Lidar: ray casting against segments and circles, the 3-D channel model (eq 19), bagging.
 
-Two kernels compute the same ranges: :func:`cast_numpy`, the vectorized reference over
-(envs, beams, primitives), and :func:`cast_numba`, a compiled kernel that visits only the beams
-inside each obstacle's angular span. Tests hold them equal to 1e-9 m. ``BatchSim``'s 'numba'
-backend casts inside its fused step kernel instead (:func:`expertnav.sim.kernels.sense_step`,
-the same ranges, with cheaper culling).
+:func:`cast_numpy` is the vectorized reference over (envs, beams, primitives); the simulator's
+default 'numba' backend runs the same model inside its fused step
+(:func:`expertnav.sim.kernels.sense_step`, which visits only the beams inside each obstacle's
+angular span). Tests hold the two equal to 1e-9 m.
 
 Heights: a beam of elevation e from a lidar mounted at height z0 is at height
 z = z0 + d tan(e) at horizontal distance d. It returns from an obstacle face of height h when
@@ -22,11 +21,6 @@ import warnings
 import numpy as np
 
 from expertnav.constants import MAX_RANGE, N_BAGS, N_BEAMS
-
-try:  # the compiled kernel is optional at import time; the NumPy path is the reference
-    import numba
-except ImportError:  # pragma: no cover
-    numba = None
 
 #: beam angles relative to the heading, rad: centres of 1-deg bins over [-90, +90] deg
 BEAM_ANGLES = np.deg2rad(-90.0 + 0.5 + np.arange(N_BEAMS))
@@ -101,103 +95,3 @@ def cast_numpy(pose, segs, seg_h, circles, circ_h, z0: float, slopes: np.ndarray
     return out
 
 
-if numba is not None:
-
-    @numba.njit(cache=True)
-    def _visible_nb(d, h, z0, slopes):
-        for k in range(slopes.shape[0]):
-            z = z0 + d * slopes[k]
-            if z >= 0.0 and z <= h:
-                return True
-        return False
-
-    @numba.njit(cache=True)
-    def _wrap(a):
-        return math.atan2(math.sin(a), math.cos(a))
-
-    @numba.njit(cache=True)
-    def _beam_span(lo, span, angles0, step, nb):
-        """Index range [i0, i1] of beams whose angle lies in [lo, lo + span] (rad, relative)."""
-        i0 = int(math.floor((lo - angles0) / step)) - 1
-        i1 = int(math.ceil((lo + span - angles0) / step)) + 1
-        return i0, i1
-
-    @numba.njit(cache=True)
-    def _cast_nb(pose, segs, seg_h, circles, circ_h, z0, slopes, max_range, angles, out):
-        n, nb = out.shape
-        step = angles[1] - angles[0]
-        a0 = angles[0]
-        for e in range(n):
-            px, py, yaw = pose[e, 0], pose[e, 1], pose[e, 2]
-            ux = np.empty(nb)
-            uy = np.empty(nb)
-            for r in range(nb):
-                ux[r] = math.cos(yaw + angles[r])
-                uy[r] = math.sin(yaw + angles[r])
-                out[e, r] = max_range
-            for s in range(segs.shape[1]):
-                x0, y0, x1, y1 = segs[e, s, 0], segs[e, s, 1], segs[e, s, 2], segs[e, s, 3]
-                qx, qy = x0 - px, y0 - py
-                sx, sy = x1 - x0, y1 - y0
-                b0 = _wrap(math.atan2(qy, qx) - yaw)
-                b1 = _wrap(math.atan2(y1 - py, x1 - px) - yaw)
-                span = _wrap(b1 - b0)
-                lo = b0
-                if span < 0.0:
-                    lo, span = b1, -span
-                for shift in (-2.0 * math.pi, 0.0, 2.0 * math.pi):
-                    i0, i1 = _beam_span(lo + shift, span, a0, step, nb)
-                    if i1 < 0 or i0 >= nb:
-                        continue
-                    for r in range(max(i0, 0), min(i1, nb - 1) + 1):
-                        den = ux[r] * sy - uy[r] * sx
-                        if abs(den) <= 1e-12:
-                            continue
-                        d = (qx * sy - qy * sx) / den
-                        t = (qx * uy[r] - qy * ux[r]) / den
-                        if t >= 0.0 and t <= 1.0 and d >= 0.0 and d < out[e, r]:
-                            if _visible_nb(d, seg_h[e, s], z0, slopes):
-                                out[e, r] = d
-            for c in range(circles.shape[1]):
-                fx, fy, rad = circles[e, c, 0] - px, circles[e, c, 1] - py, circles[e, c, 2]
-                cc = fx * fx + fy * fy - rad * rad
-                if cc <= 0.0:
-                    lo, span = -math.pi, 2.0 * math.pi
-                else:
-                    dist = math.sqrt(fx * fx + fy * fy)
-                    half = math.asin(min(1.0, rad / dist))
-                    lo = _wrap(math.atan2(fy, fx) - yaw) - half
-                    span = 2.0 * half
-                for shift in (-2.0 * math.pi, 0.0, 2.0 * math.pi):
-                    i0, i1 = _beam_span(lo + shift, span, a0, step, nb)
-                    if i1 < 0 or i0 >= nb:
-                        continue
-                    for r in range(max(i0, 0), min(i1, nb - 1) + 1):
-                        b = ux[r] * fx + uy[r] * fy
-                        if cc <= 0.0:
-                            d = 0.0
-                        else:
-                            disc = b * b - cc
-                            if disc < 0.0:
-                                continue
-                            d = b - math.sqrt(disc)
-                            if d < 0.0:
-                                continue
-                        if d < out[e, r] and _visible_nb(d, circ_h[e, c], z0, slopes):
-                            out[e, r] = d
-        return out
-
-
-def cast_numba(pose, segs, seg_h, circles, circ_h, z0: float, slopes: np.ndarray,
-               max_range: float = MAX_RANGE, angles: np.ndarray = BEAM_ANGLES) -> np.ndarray:
-    """Compiled ray cast; same arguments and result as :func:`cast_numpy`."""
-    if numba is None:  # pragma: no cover
-        return cast_numpy(pose, segs, seg_h, circles, circ_h, z0, slopes, max_range, angles)
-    out = np.empty((pose.shape[0], angles.size))
-    f = np.ascontiguousarray
-    return _cast_nb(f(pose, dtype=np.float64), f(segs, dtype=np.float64), f(seg_h, dtype=np.float64),
-                    f(circles, dtype=np.float64).reshape(pose.shape[0], -1, 3), f(circ_h, dtype=np.float64),
-                    float(z0), f(slopes, dtype=np.float64), float(max_range), f(angles, dtype=np.float64), out)
-
-
-KERNELS = {"numpy": cast_numpy, "numba": cast_numba}

@@ -6,7 +6,7 @@ import pytest
 from expertnav.config import SimConfig
 from expertnav.sim import BatchSim
 from expertnav.sim.geometry import obstacles_to_primitives
-from expertnav.sim.lidar import BEAM_ANGLES, bag_scan, cast_numba, cast_numpy, channel_slopes
+from expertnav.sim.lidar import BEAM_ANGLES, bag_scan, cast_numpy, channel_slopes
 from expertnav.worlds import Obstacle, load_world, parse_world
 
 
@@ -17,7 +17,7 @@ def _cast(kernel, pose, obstacles, mode="2d", z0=0.3):
     return kernel(pose, rep(p.segs), rep(p.seg_h), rep(p.circles), rep(p.circ_h), z0, channel_slopes(mode))
 
 
-@pytest.mark.parametrize("kernel", [cast_numpy, cast_numba])
+@pytest.mark.parametrize("kernel", [cast_numpy])
 def test_known_distances(kernel):
     # a wall 3 m ahead (x = 3) and a pillar of radius 0.5 at 2 m to the left
     obs = [Obstacle(type="segment", start=(3.0, -5.0), end=(3.0, 5.0)),
@@ -27,21 +27,6 @@ def test_known_distances(kernel):
     assert r[ahead] == pytest.approx(3.0 / math.cos(BEAM_ANGLES[ahead]), abs=1e-9)
     assert r[-1] == pytest.approx(2.0 - 0.5, abs=2e-3)  # +89.5 deg beam hits the pillar
     assert r[0] == pytest.approx(3.0 / math.cos(BEAM_ANGLES[0]), rel=1e-9) or r[0] == 10.0
-
-
-def test_numba_matches_numpy_on_worlds():
-    rng = np.random.default_rng(0)
-    for name in ["training_arena", "expert_hall", "scenarios/corner_left"]:
-        for mode in ["2d", "3d"]:
-            sim = BatchSim(name, 32, SimConfig(lidar_noise=0.0, lidar_mode=mode))
-            sim.reset(seeds=range(32))
-            pose = sim.pose.copy()
-            pose[:, :2] += rng.uniform(-0.5, 0.5, (32, 2))
-            pose[:, 2] = rng.uniform(-np.pi, np.pi, 32)
-            args = (pose, sim.segs, sim.seg_h, sim.circles, sim.circ_h, 0.3, channel_slopes(mode))
-            a, b = cast_numpy(*args), cast_numba(*args)
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
-            assert (a < 10.0).mean() > 0.3  # the worlds are seen, not empty
 
 
 def test_low_obstacle_seen_in_3d_missed_in_2d():
