@@ -148,7 +148,7 @@ class Trainer:
     def save(self) -> None:
         ck = self.out / "checkpoints"
         state = {"agent": self.agent.state_dict(), "H": self.H.state_dict(), "sampler_rng": self.sampler.rng,
-                 "rng": self.rng, "sim": self.env.sim, "obs": self.obs, "step": self.step,
+                 "rng": self.rng, "sim": self.env.sim.state_dict(), "obs": self.obs, "step": self.step,
                  "updates_due": self.updates_due, "episodes": self.episodes, "ep_return": self.ep_return,
                  "recent": list(self.recent), "window": self.window, "wall": self.wall(),
                  "torch_rng": torch.get_rng_state(), "config": to_dict(self.cfg)}
@@ -167,7 +167,7 @@ class Trainer:
         self.agent.load_state_dict(st["agent"])
         self.H.load_state_dict(st["H"])
         self.sampler.rng, self.rng = st["sampler_rng"], st["rng"]
-        self.env.sim = st["sim"]
+        self.env.sim.load_state_dict(st["sim"])
         self.obs, self.step, self.updates_due = st["obs"], st["step"], st["updates_due"]
         self.episodes, self.ep_return = st["episodes"], st["ep_return"]
         self.recent = deque(st["recent"], maxlen=100)

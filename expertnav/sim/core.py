@@ -214,6 +214,28 @@ class BatchSim:
         """What env k's lidar sees now (static obstacles and placed movers)."""
         return Primitives(self.segs[k], self.seg_h[k], self.shape, self.circles[k], self.circ_h[k])
 
+    _STATE = ("segs", "seg_h", "circles", "circ_h", "mover_pose", "_placed", "pose", "goal", "last_cmd", "steps",
+              "scan", "obs", "_lmin", "_f_goal", "_f_coll", "_f_trunc", "_keys", "_counters")
+
+    def state_dict(self) -> dict:
+        """Everything that changes while stepping (arrays and each env's RNG state), for exact
+        resumption; the world and config are rebuilt from the run's configuration."""
+        st = {k: np.array(getattr(self, k), copy=True) for k in self._STATE}
+        st["rngs"] = [r.bit_generator.state for r in self._rngs]
+        st["goal_distance"] = tuple(self.goal_distance)
+        return st
+
+    def load_state_dict(self, st: dict) -> None:
+        """Restore :meth:`state_dict` into this (same world, config and size) simulator."""
+        for k in self._STATE:
+            cur = getattr(self, k)
+            if cur.shape != np.shape(st[k]):
+                raise ValueError(f"simulator state '{k}' has shape {np.shape(st[k])}, expected {cur.shape}")
+            np.copyto(cur, st[k])
+        for r, s in zip(self._rngs, st["rngs"]):
+            r.bit_generator.state = s
+        self.goal_distance = tuple(st["goal_distance"])
+
     def layout(self, k: int) -> list[Obstacle]:
         """The movers of env k as placed, as static obstacles (for demo headers and replays)."""
         return [mover_obstacle(m, *self.mover_pose[k, i]) for i, m in enumerate(self.movers)]

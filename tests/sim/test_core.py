@@ -128,3 +128,17 @@ def test_movers_relocate_every_reset():
     sim.reset(mask=np.array([True, False]))
     assert not np.allclose(sim.mover_pose[0], first[0]) and np.array_equal(sim.mover_pose[1], first[1])
     assert len(sim.layout(0)) == 4 and sim.layout(0)[0].type == "box"
+
+
+def test_state_dict_round_trip_continues_identically():
+    a = BatchSim("training_arena", 3)
+    a.reset(seeds=[1, 2, 3])
+    rng = np.random.default_rng(0)
+    _rollout(a, 40, rng)
+    st = a.state_dict()
+    b = BatchSim("training_arena", 3)
+    b.load_state_dict(st)
+    ra, rb = _rollout(a, 80, np.random.default_rng(5)), _rollout(b, 80, np.random.default_rng(5))
+    assert np.array_equal(ra, rb)
+    with pytest.raises(ValueError, match="shape"):
+        BatchSim("training_arena", 2).load_state_dict(st)
