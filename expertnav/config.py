@@ -292,6 +292,12 @@ class TrainConfig:
     """Start/goal pairs of each evaluation."""
     eval_seed: int = 12345
     """Seed of the evaluation pairs (fixed across methods and training seeds)."""
+    select_best: bool = True
+    """At every evaluation also run ``eval_episodes`` validation pairs (seed ``val_seed``, not
+    the evaluation pairs) and make the actor with the best validation success the run's policy
+    (checkpoints/latest.pt at the end; the last actor is kept as checkpoints/last.pt)."""
+    val_seed: int = 777000
+    """Seed of the validation pairs used by ``select_best``."""
     threads: int = 1
     """torch.set_num_threads for the learner."""
 

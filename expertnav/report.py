@@ -169,7 +169,10 @@ def write_main_report(out: Path, run: Path, demos: Path, baseline: dict, wall: f
           f"TD3 'ours w/ buffer' trained {done.get('step', '?')} env steps / {done.get('updates', '?')} updates "
           f"in {done.get('wall', 0) / 60:.1f} min, evaluation.\n",
           "## Does it reach the goal?\n",
-          f"Deterministic policy on {n} fixed random start/goal pairs of training_arena, 1.5-6 m apart:\n",
+          f"Deterministic policy on {n} fixed random start/goal pairs of training_arena, 1.5-6 m apart"
+          + (f" (the policy is the actor with the best success on {n} separate validation pairs, from step "
+             f"{ev.get('step')}; the last actor reached {done['last_eval']['success']:.0%})"
+             if ev.get("selected") and done.get("last_eval") else "") + ":\n",
           _table(["controller", "success", "collision", "timeout"],
                  [["**trained policy (ours w/ buffer)**", f"**{ev.get('success', float('nan')):.0%}**",
                    f"{ev.get('collision', float('nan')):.0%}", f"{ev.get('timeout', float('nan')):.0%}"],

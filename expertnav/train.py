@@ -79,6 +79,7 @@ class Trainer:
         self.recent = deque(maxlen=100)  # (end code, return) of the last episodes
         self.window = self._new_window()
         self.wall_offset = 0.0  # wall time of earlier sessions of this run
+        self.best: Optional[dict] = None  # {"success", "step", "actor"}: best on the validation pairs
         self.obs = None
 
     # ------------------------------------------------------------------ schedules
@@ -133,16 +134,44 @@ class Trainer:
             self.tb.add_scalar("train/episode_return", rec["episode_return"], self.step)
         self.window = self._new_window()
 
-    def evaluate(self) -> dict:
+    def _rollout(self, policy, seed: int) -> dict:
         tc = self.cfg.train
-        res = rollout_pairs(self.agent.act, self.cfg.env.world, episodes=tc.eval_episodes, seed=tc.eval_seed,
+        res = rollout_pairs(policy, self.cfg.env.world, episodes=tc.eval_episodes, seed=seed,
                             goal_distance=self.final_goal_distance, sim_config=self.cfg.env.sim)
+        return {k: res[k] for k in ("success", "collision", "timeout", "mean_steps", "mean_path_length")}
+
+    def evaluate(self) -> dict:
+        """The deterministic actor on the fixed evaluation pairs (the learning curve); with
+        ``select_best``, also on the validation pairs, keeping the best actor."""
+        tc = self.cfg.train
         rec = {"kind": "eval", "step": self.step, "updates": self.agent.updates, "wall": round(self.wall(), 3),
-               **{k: res[k] for k in ("success", "collision", "timeout", "mean_steps", "mean_path_length")}}
+               **self._rollout(self.agent.act, tc.eval_seed)}
+        if tc.select_best:
+            val = self._rollout(self.agent.act, tc.val_seed)
+            rec["val_success"] = val["success"]
+            if self.best is None or val["success"] > self.best["success"]:
+                actor = {k: v.detach().clone() for k, v in self.agent.actor.state_dict().items()}
+                self.best = {"success": val["success"], "step": self.step, "actor": actor, "eval": dict(rec)}
         self._record(rec)
         for k in ("success", "collision", "timeout"):
             self.tb.add_scalar(f"eval/{k}_rate", rec[k], self.step)
         return rec
+
+    def _finish_selection(self, last_eval: dict) -> dict:
+        """Make the best validated actor the run's policy; returns its evaluation record."""
+        ck = self.out / "checkpoints"
+        save_policy_checkpoint(ck / "last.pt", self.agent.actor, to_dict(self.cfg), self._coefficients(),
+                               step=self.step, updates=self.agent.updates)
+        if self.best is None or self.best["step"] == self.step:
+            return last_eval
+        from expertnav.agents.networks import Actor
+
+        actor = Actor(self.cfg.agent.scale_inputs)
+        actor.load_state_dict(self.best["actor"])
+        save_policy_checkpoint(ck / "latest.pt", actor, to_dict(self.cfg), self._coefficients(),
+                               step=self.best["step"], selected="best validation success",
+                               val_success=self.best["success"])
+        return {**self.best["eval"], "selected": True}
 
     # ------------------------------------------------------------------ checkpoints
     def save(self) -> None:
@@ -150,7 +179,7 @@ class Trainer:
         state = {"agent": self.agent.state_dict(), "H": self.H.state_dict(), "sampler_rng": self.sampler.rng,
                  "rng": self.rng, "sim": self.env.sim.state_dict(), "obs": self.obs, "step": self.step,
                  "updates_due": self.updates_due, "episodes": self.episodes, "ep_return": self.ep_return,
-                 "recent": list(self.recent), "window": self.window, "wall": self.wall(),
+                 "recent": list(self.recent), "window": self.window, "wall": self.wall(), "best": self.best,
                  "torch_rng": torch.get_rng_state(), "config": to_dict(self.cfg)}
         atomic_torch_save(state, ck / "state.pt")
         save_policy_checkpoint(ck / "latest.pt", self.agent.actor, to_dict(self.cfg), self._coefficients(),
@@ -172,6 +201,7 @@ class Trainer:
         self.episodes, self.ep_return = st["episodes"], st["ep_return"]
         self.recent = deque(st["recent"], maxlen=100)
         self.window, self.wall_offset = st["window"], st["wall"]
+        self.best = st.get("best")
         torch.set_rng_state(st["torch_rng"])
         return True
 
@@ -275,7 +305,9 @@ class Trainer:
         if last_eval is None or last_eval["step"] != self.step:
             last_eval = self.evaluate()
         self.save()
-        summary = {"step": self.step, "updates": self.agent.updates, "wall": self.wall(), "final_eval": last_eval}
+        final = self._finish_selection(last_eval) if self.cfg.train.select_best else last_eval
+        summary = {"step": self.step, "updates": self.agent.updates, "wall": self.wall(), "final_eval": final,
+                   "last_eval": last_eval}
         (self.out / "done.json").write_text(json.dumps(summary, indent=2))
         self.tb.close()
         self.metrics.close()

@@ -74,3 +74,18 @@ def test_expert_buffer_requires_demos(tmp_path):
     cfg = load_config(None, {"buffer": {"e_batch": 2, "demos": None}})
     with pytest.raises(ConfigError, match="buffer.demos"):
         Trainer(cfg, tmp_path / "x", progress=False)
+
+
+def test_select_best_uses_validation_pairs(tmp_path):
+    out = tmp_path / "sel"
+    summary = train(_cfg(tmp_path, eval_every=100, eval_episodes=6), out, progress=False)
+    evals = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+    evals = [r for r in evals if r["kind"] == "eval"]
+    assert len(evals) == 4 and all("val_success" in r for r in evals)
+    best = max(evals, key=lambda r: r["val_success"])  # first of the maxima
+    assert summary["final_eval"]["step"] == best["step"]
+    assert summary["final_eval"]["success"] == best["success"]  # reported on the evaluation pairs
+    assert summary["last_eval"]["step"] == 400
+    pol = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
+    last = torch.load(out / "checkpoints" / "last.pt", weights_only=False)
+    assert pol["step"] == best["step"] and last["step"] == 400
