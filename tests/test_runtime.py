@@ -12,7 +12,7 @@ from expertnav.config import Config, SimConfig
 from expertnav.constants import MAX_RANGE, action_to_command
 from expertnav.runtime import Policy, UnusableInput, build_observation
 from expertnav.sim import BatchSim
-from expertnav.sim.lidar import KERNELS, bag_scan, channel_slopes
+from expertnav.sim.lidar import bag_scan, cast_numpy, channel_slopes
 
 DEG = math.pi / 180.0
 
@@ -114,7 +114,7 @@ def test_fine_scan_of_the_same_world(sim_states):
     bags are never larger than the simulator's and differ only a little."""
     sim = sim_states
     angles = np.deg2rad(-90.0 + 0.25 * np.arange(721))
-    cast = KERNELS["numpy"]
+    cast = cast_numpy
     for k in range(sim.num_envs):
         fine = cast(sim.pose[k:k + 1], sim.segs[k:k + 1], sim.seg_h[k:k + 1], sim.circles[k:k + 1],
                     sim.circ_h[k:k + 1], sim.cfg.mount_height, channel_slopes("2d"), MAX_RANGE, angles)[0]
