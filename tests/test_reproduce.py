@@ -46,7 +46,8 @@ def test_local_reproduce_resumes_and_reports(tmp_path, demos, monkeypatch):
     assert "(paper 0.20)" in text  # the paper's Table 4 number beside ours
     for m in ("ours_w_buffer", "hc_w_obs"):
         run = out / "runs" / m / "seed_0"
-        assert json.loads((run / "done.json").read_text())["step"] == 300
+        step = json.loads((run / "done.json").read_text())["step"]
+        assert 300 <= step < 300 + 16  # the budget, rounded up to whole steps of the 16 envs
         assert (run / "eval" / "table5.json").exists()
     assert (out / "learning_curves.png").stat().st_size > 5000
     # a finished run is not trained again
@@ -84,7 +85,7 @@ def test_ray_task_gathers_results_from_a_node_without_the_folders(tmp_path, demo
     cfg.buffer.demos = str(remote_demos)
     summary, data = _ray_task(to_dict(cfg), str(tmp_path / "not_on_this_node" / "run"), str(remote_demos),
                               _pack(demos))
-    assert summary["step"] == 300 and not remote_demos.exists()
+    assert 300 <= summary["step"] < 316 and not remote_demos.exists()
     _unpack(data, tmp_path / "gathered")
     assert (tmp_path / "gathered" / "done.json").exists() and (tmp_path / "gathered" / "eval" / "table5.json").exists()
     assert not (tmp_path / "gathered" / "checkpoints" / "state.pt").exists()
