@@ -1,0 +1,55 @@
+"""Smoke tests of the entry points with tiny budgets: each asserts on what the command wrote."""
+
+import json
+
+import yaml
+
+from expertnav.cli import main
+
+
+def test_worlds_and_drive(tmp_path, capsys):
+    assert main(["worlds", "list"]) == 0
+    assert "training_arena" in capsys.readouterr().out
+    png = tmp_path / "d.png"
+    assert main(["drive", "--steps", "20", "--out", str(png)]) == 0
+    assert png.stat().st_size > 2000
+
+
+def test_collect_fit_stats(tmp_path, capsys):
+    d = tmp_path / "demos"
+    assert main(["demos", "collect", "--n", "3", "--seed", "2", "--out", str(d)]) == 0
+    assert len(list(d.glob("*.json"))) == 3
+    assert main(["fit", str(d), "--out", str(d / "c.yaml")]) == 0
+    c = yaml.safe_load((d / "c.yaml").read_text())
+    assert set(c["ratio_mean"]) == {"o_v", "o_w", "phi_v", "phi_w"} and c["files"] == 3
+    assert main(["demos", "stats", str(d)]) == 0
+    assert (d / "trajectories.png").exists()
+
+
+def test_bad_input_is_one_line_error(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("train: {steps: -5}\n")
+    assert main(["train", "--config", str(bad), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("expertnav: error:") and "bad.yaml" in err and "Traceback" not in err
+    assert not (tmp_path / "r").exists()
+
+
+def test_main_job_quick(tmp_path, monkeypatch):
+    import expertnav.pipeline as pl
+
+    real = pl.load_config
+
+    def tiny(path, overrides):  # the quick job, smaller still
+        overrides["train"].update(steps=600, warmup_steps=200, eval_every=300, eval_episodes=4,
+                                  log_every=200, checkpoint_every=300)
+        return real(path, overrides)
+
+    monkeypatch.setattr(pl, "load_config", tiny)
+    report = pl.main_job(out=tmp_path / "main", quick=True)
+    text = report.read_text()
+    assert "Does it reach the goal?" in text and "go-to-goal" in text
+    assert (tmp_path / "main" / "learning_curves.png").stat().st_size > 5000
+    run = tmp_path / "main" / "ours_w_buffer"
+    assert json.loads((run / "done.json").read_text())["step"] >= 600
+    assert (run / "eval" / "table4.json").exists() and (run / "eval" / "fig5_scenarios.png").exists()
