@@ -571,9 +571,14 @@ def plot_fig4(eps: Sequence[Mapping], runs: Sequence, demos: Sequence, out_png: 
         axes[0].text(0.5, 0.5, "no episode to show", ha="center", va="center", transform=axes[0].transAxes)
     fig.suptitle(f"Fig. 4 - {label} (solid) vs expert (dashed) from the expert files' start and goal",
                  fontsize=11)
+    return _save_figure(fig, out_png, margin=0.04)
+
+
+def _save_figure(fig, out_png: str | Path, margin: float) -> Path:
+    """Shared legend at the bottom, layout inside ``margin`` top and bottom, PNG at 110 dpi."""
     fig.legend(handles=_legend_handles(), loc="lower center", ncol=7 if fig.get_figwidth() > 8 else 3,
                fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.04, 1, 0.96))
+    fig.tight_layout(rect=(0, margin, 1, 1 - margin))
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out_png, dpi=110)
@@ -597,13 +602,7 @@ def plot_fig5(scen: Sequence[Mapping], out_png: str | Path, label: str = "policy
     if not scen:
         axes[0].text(0.5, 0.5, "no scenario worlds", ha="center", va="center", transform=axes[0].transAxes)
     fig.suptitle(f"Fig. 5 - {label} (solid) in unseen scenarios; scripted expert dashed", fontsize=11)
-    fig.legend(handles=_legend_handles(), loc="lower center", ncol=7 if fig.get_figwidth() > 8 else 3,
-               fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.05, 1, 0.95))
-    out_png = Path(out_png)
-    out_png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_png, dpi=110)
-    return out_png
+    return _save_figure(fig, out_png, margin=0.05)
 
 
 # ---------------------------------------------------------------------------------------------
