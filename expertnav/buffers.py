@@ -3,7 +3,10 @@ sampler that builds each training batch from h_batch samples of H and e_batch sa
 
 A transition (eq 17) is ``(s_t, a_t, r_t, s_{t+1}, d_{t+1})``, stored as float32 arrays:
 ``obs`` (N, 24), ``act`` (N, 2) in actor space ``[-1, 1]^2``, ``rew`` (N,), ``next_obs`` (N, 24),
-``done`` (N,) with 1 for a terminal next state (goal or collision; a truncation is not done).
+``done`` (N,) with 1 for a terminal next state (goal or collision; a truncation is not done),
+``horizon`` (N,): the number of env steps m between ``obs`` and ``next_obs`` (1 for the paper's
+one-step transitions; an n-step transition (:mod:`expertnav.nstep`) sums m <= n discounted rewards
+in ``rew`` and is bootstrapped with gamma^m).
 Samples are dicts with exactly these keys (plus ``expert`` (B,) bool from :class:`MixedSampler`).
 """
 
@@ -16,12 +19,12 @@ import numpy as np
 
 from expertnav.constants import ACT_DIM, OBS_DIM
 
-FIELDS = ("obs", "act", "rew", "next_obs", "done")
+FIELDS = ("obs", "act", "rew", "next_obs", "done", "horizon")
 Batch = dict[str, np.ndarray]
 
 
 def _field_shapes(obs_dim: int, act_dim: int) -> dict[str, tuple[int, ...]]:
-    return {"obs": (obs_dim,), "act": (act_dim,), "rew": (), "next_obs": (obs_dim,), "done": ()}
+    return {"obs": (obs_dim,), "act": (act_dim,), "rew": (), "next_obs": (obs_dim,), "done": (), "horizon": ()}
 
 
 def _as_rows(name: str, value: Any, n: Optional[int], shape: tuple[int, ...]) -> np.ndarray:
@@ -58,11 +61,13 @@ class TransitionStore:
     def __len__(self) -> int:
         return self.size
 
-    def _check(self, obs, act, rew, next_obs, done) -> dict[str, np.ndarray]:
+    def _check(self, obs, act, rew, next_obs, done, horizon=None) -> dict[str, np.ndarray]:
         rows = _as_rows("obs", obs, None, self._shapes["obs"])
         n = rows.shape[0]
         out = {"obs": rows}
-        for k, v in (("act", act), ("rew", rew), ("next_obs", next_obs), ("done", done)):
+        if horizon is None:
+            horizon = np.ones(n, dtype=np.float32)
+        for k, v in (("act", act), ("rew", rew), ("next_obs", next_obs), ("done", done), ("horizon", horizon)):
             out[k] = _as_rows(k, v, n, self._shapes[k])
         return out
 
@@ -92,6 +97,9 @@ class TransitionStore:
         if size > self.capacity:
             raise ValueError(f"state holds {size} transitions, capacity is {self.capacity}")
         for k in FIELDS:
+            if k == "horizon" and k not in state:  # checkpoints written before n-step returns
+                self.data[k][:size] = 1.0
+                continue
             a = np.asarray(state[k], dtype=np.float32)
             if a.shape != (size,) + self._shapes[k]:
                 raise ValueError(f"{k}: expected shape {(size,) + self._shapes[k]}, got {a.shape}")
@@ -118,12 +126,13 @@ class ReplayBuffer(TransitionStore):
         super().__init__(capacity, obs_dim, act_dim)
         self.ptr = 0  #: next row to write
 
-    def add(self, obs, act, rew, next_obs, done) -> None:
-        """Append a batch of N transitions (arrays (N, ...); one unbatched transition is fine).
+    def add(self, obs, act, rew, next_obs, done, horizon=None) -> None:
+        """Append a batch of N transitions (arrays (N, ...); one unbatched transition is fine;
+        ``horizon`` None: one-step transitions).
 
         Overwrites the oldest rows once full; with N > capacity only the last ``capacity`` stay.
         """
-        rows = self._check(obs, act, rew, next_obs, done)
+        rows = self._check(obs, act, rew, next_obs, done, horizon)
         n = rows["obs"].shape[0]
         if n == 0:
             return
@@ -161,14 +170,14 @@ class ExpertBuffer(TransitionStore):
     """Expert buffer E: every expert transition, fixed once built; it never evicts."""
 
     @classmethod
-    def from_arrays(cls, obs, act, rew, next_obs, done) -> "ExpertBuffer":
+    def from_arrays(cls, obs, act, rew, next_obs, done, horizon=None) -> "ExpertBuffer":
         """E holding exactly these N transitions (arrays (N, ...), act in actor space)."""
         obs = np.asarray(obs, dtype=np.float32)
         if obs.ndim != 2 or obs.shape[0] < 1:
             raise ValueError(f"obs: expected shape (N, obs_dim) with N >= 1, got {obs.shape}")
         act = np.asarray(act, dtype=np.float32)
         buf = cls(obs.shape[0], obs.shape[1], act.shape[-1] if act.ndim == 2 else ACT_DIM)
-        rows = buf._check(obs, act, rew, next_obs, done)
+        rows = buf._check(obs, act, rew, next_obs, done, horizon)
         for k, v in rows.items():
             buf.data[k][:] = v
         buf.size = buf.capacity
@@ -176,12 +185,12 @@ class ExpertBuffer(TransitionStore):
 
     @classmethod
     def from_state_dict(cls, state: Mapping[str, Any]) -> "ExpertBuffer":
-        return cls.from_arrays(*(state[k] for k in FIELDS))
+        return cls.from_arrays(*(state[k] for k in FIELDS[:5]), horizon=state.get("horizon"))
 
     @classmethod
     def from_file(cls, path: Union[str, Path]) -> "ExpertBuffer":
         with np.load(path) as z:
-            return cls.from_arrays(*(z[k] for k in FIELDS))
+            return cls.from_arrays(*(z[k] for k in FIELDS[:5]), horizon=z["horizon"] if "horizon" in z.files else None)
 
 
 class MixedSampler:

@@ -254,6 +254,13 @@ class BufferConfig:
     """Samples drawn from E per update; 0 is 'w/o buffer' (then h_batch is the whole batch)."""
     demos: Optional[str] = None
     """Folder of demonstration JSON files that fills E (required when e_batch > 0)."""
+    n_step: int = 1
+    """TD target horizon n for H and E (expertnav.nstep): 1 is the paper's one-step target
+    y = r + gamma Q'; n > 1 sums n discounted rewards and bootstraps with gamma^n."""
+
+    def validate(self) -> None:
+        if self.n_step < 1:
+            raise ValueError(f"n_step must be >= 1, got {self.n_step}")
 
 
 @dataclasses.dataclass

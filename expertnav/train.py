@@ -32,19 +32,23 @@ from expertnav.checkpoint import atomic_torch_save, save_policy_checkpoint
 from expertnav.config import Config, ConfigError, load_config, to_dict
 from expertnav.controllers import go_to_goal
 from expertnav.env import NavVectorEnv
+from expertnav.nstep import NStepAccumulator, nstep_episodes
 from expertnav.rewards import reward_from_config
 from expertnav.rollout import rollout_pairs
 
 DEFAULT_CONFIG = Path(__file__).parent / "configs" / "ours_w_buffer.yaml"
 
 
-def build_expert_buffer(demos_dir: str | Path, reward_fn) -> ExpertBuffer:
-    """E: every expert transition (h_i, h_{i+1}) of every file, rewarded by eq 18 (section 5.2)."""
-    from expertnav.demos.transitions import demo_transitions
+def build_expert_buffer(demos_dir: str | Path, reward_fn, n_step: int = 1, gamma: float = 0.99) -> ExpertBuffer:
+    """E: every expert transition (h_i, h_{i+1}) of every file, rewarded by eq 18 (section 5.2);
+    with ``n_step > 1``, the n-step transitions along each file (:func:`expertnav.nstep.nstep_episodes`)."""
     from expertnav.demos.io import load_demo_dir
+    from expertnav.demos.transitions import demo_transitions
 
     t = demo_transitions(load_demo_dir(demos_dir), reward_fn)
-    return ExpertBuffer.from_arrays(t["obs"], t["act"], t["rew"], t["next_obs"], t["done"])
+    if n_step > 1:
+        t = nstep_episodes(t, t["episode_end"], n_step, gamma)
+    return ExpertBuffer.from_arrays(t["obs"], t["act"], t["rew"], t["next_obs"], t["done"], t.get("horizon"))
 
 
 class Trainer:
@@ -68,7 +72,8 @@ class Trainer:
         if cfg.buffer.e_batch > 0:
             if not cfg.buffer.demos:
                 raise ConfigError("buffer.e_batch > 0 needs buffer.demos (a folder of demonstrations)")
-            self.E = build_expert_buffer(cfg.buffer.demos, self.reward_fn)
+            self.E = build_expert_buffer(cfg.buffer.demos, self.reward_fn, cfg.buffer.n_step, cfg.agent.discount)
+        self.nstep = NStepAccumulator(cfg.env.num_envs, cfg.buffer.n_step, cfg.agent.discount)
         self.sampler = MixedSampler(self.H, self.E, cfg.buffer.h_batch, cfg.buffer.e_batch,
                                     rng=np.random.default_rng(tc.seed + 7))
         self.rng = np.random.default_rng(tc.seed + 3)  # exploration noise and warm-up actions
@@ -178,6 +183,7 @@ class Trainer:
         ck = self.out / "checkpoints"
         state = {"agent": self.agent.state_dict(), "H": self.H.state_dict(), "sampler_rng": self.sampler.rng,
                  "rng": self.rng, "sim": self.env.sim.state_dict(), "obs": self.obs, "step": self.step,
+                 "nstep": self.nstep.state_dict(),
                  "updates_due": self.updates_due, "episodes": self.episodes, "ep_return": self.ep_return,
                  "recent": list(self.recent), "window": self.window, "wall": self.wall(), "best": self.best,
                  "torch_rng": torch.get_rng_state(), "config": to_dict(self.cfg)}
@@ -197,6 +203,8 @@ class Trainer:
         self.H.load_state_dict(st["H"])
         self.sampler.rng, self.rng = st["sampler_rng"], st["rng"]
         self.env.sim.load_state_dict(st["sim"])
+        if "nstep" in st:
+            self.nstep.load_state_dict(st["nstep"])
         self.obs, self.step, self.updates_due = st["obs"], st["step"], st["updates_due"]
         self.episodes, self.ep_return = st["episodes"], st["ep_return"]
         self.recent = deque(st["recent"], maxlen=100)
@@ -266,7 +274,7 @@ class Trainer:
                 if "final_obs" in info:
                     real_next = np.where(info["_final_obs"][:, None], info["final_obs"], next_obs)
                 # a truncation bootstraps: only goal and collision are terminal (done = 1)
-                self.H.add(self.obs, a, r, real_next, term.astype(np.float32))
+                self.H.add(**self.nstep.push(self.obs, a, r, real_next, term, trunc))
                 self.ep_return += r
                 for k in np.flatnonzero(term | trunc):
                     code = int(info["end"][k])

@@ -148,3 +148,18 @@ def test_expert_buffer_round_trip(tmp_path):
         assert np.array_equal(e.data[k], f.data[k])
     g = ExpertBuffer.from_state_dict(e.state_dict())
     assert np.array_equal(g.data["rew"], e.data["rew"])
+
+
+def test_horizon_defaults_to_one_step_and_old_checkpoints_load():
+    h = ReplayBuffer(10)
+    h.add(**transitions(3))
+    h.add(**transitions(2, start=3), horizon=np.array([4, 2]))
+    assert h.data["horizon"][:5].tolist() == [1, 1, 1, 4, 2]
+    assert h.sample(5, np.random.default_rng(0))["horizon"].dtype == np.float32
+    state = h.state_dict()
+    del state["horizon"]  # a checkpoint written before n-step returns
+    g = ReplayBuffer(10)
+    g.load_state_dict(state)
+    assert g.data["horizon"][:5].tolist() == [1] * 5
+    e = ExpertBuffer.from_arrays(**transitions(4))
+    assert e.data["horizon"].tolist() == [1] * 4

@@ -46,8 +46,10 @@ def test_run_folder_contents(tmp_path):
         train(_cfg(tmp_path), out, progress=False)
 
 
-def test_resume_equals_uninterrupted(tmp_path):
+@pytest.mark.parametrize("n_step", [1, 3])
+def test_resume_equals_uninterrupted(tmp_path, n_step):
     cfg = _cfg(tmp_path)
+    cfg.buffer.n_step = n_step
     full = Trainer(cfg, tmp_path / "full", progress=False)
     full.run()
     part = Trainer(cfg, tmp_path / "part", progress=False)
@@ -89,3 +91,16 @@ def test_select_best_uses_validation_pairs(tmp_path):
     pol = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
     last = torch.load(out / "checkpoints" / "last.pt", weights_only=False)
     assert pol["step"] == best["step"] and last["step"] == 400
+
+
+def test_nstep_fills_h_and_e_with_multi_step_transitions(tmp_path):
+    cfg = _cfg(tmp_path, steps=200)
+    cfg.buffer.n_step = 4
+    t = Trainer(cfg, tmp_path / "run", progress=False)
+    t.run()
+    h = t.H.arrays()["horizon"]
+    assert set(np.unique(h)) <= {1.0, 2.0, 3.0, 4.0} and (h == 4).mean() > 0.5
+    e = t.E.arrays()
+    # E (3 files): 4 steps inside each file, 3, 2 and 1 in its last three transitions
+    assert e["horizon"].max() == 4 and (e["horizon"] < 4).sum() == 3 * 3 and (e["horizon"] == 1).sum() == 3
+    assert e["done"][-1] == 1.0

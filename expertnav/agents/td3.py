@@ -4,7 +4,8 @@ One update (batch of B transitions, actions in actor space ``[-1, 1]^2``):
 
 - target action ``a' = clip(A'(s') + clip(eps, -c, c), -1, 1)``, ``eps ~ N(0, sigma^2)``
   (target policy smoothing; TD3 only, ``sigma = policy_noise``, ``c = noise_clip``);
-- target ``y = r + gamma (1 - d) min_k C'_k(s', a')`` (clipped double Q; DDPG has one critic);
+- target ``y = r + gamma^m (1 - d) min_k C'_k(s', a')`` (clipped double Q; DDPG has one critic;
+  m = the batch's ``horizon``, 1 for the paper's one-step transitions, see :mod:`expertnav.nstep`);
 - critic loss ``sum_k mean_B (C_k(s, a) - y)^2``;
 - every ``policy_delay`` updates (TD3; DDPG: every update): actor loss ``-mean_B C_1(s, A(s))``
   with the critics frozen, then the soft target update ``theta' <- (1 - tau) theta' + tau theta``.
@@ -169,15 +170,18 @@ class OffPolicyAgent:
         return a[0] if single else a
 
     # --------------------------------------------------------------------------- learning
-    def _tensors(self, batch: Batch) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+    def _tensors(self, batch: Batch) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Optional[Tensor]]:
         def t(key: str, shape: tuple[int, ...]) -> Tensor:
             v = batch[key]
             v = torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) if isinstance(v, np.ndarray) \
                 else torch.as_tensor(v, dtype=torch.float32)
             return v.to(self.device, non_blocking=True).reshape(shape)
 
+        horizon = batch.get("horizon")
+        if isinstance(horizon, np.ndarray) and bool((horizon == 1).all()):
+            horizon = None  # one-step batch: the plain gamma
         return (t("obs", (-1, OBS_DIM)), t("act", (-1, ACT_DIM)), t("rew", (-1,)),
-                t("next_obs", (-1, OBS_DIM)), t("done", (-1,)))
+                t("next_obs", (-1, OBS_DIM)), t("done", (-1,)), None if horizon is None else t("horizon", (-1,)))
 
     def update(self, batch: Batch) -> dict[str, Optional[float]]:
         """One critic update (and, on schedule, one actor and target update).
@@ -186,7 +190,7 @@ class OffPolicyAgent:
         and ``q_max`` (critic 1's Q(s, a) over the batch), ``target_q_mean``, ``target_q_max``
         (the TD target y over the batch).
         """
-        obs, act, rew, next_obs, done = self._tensors(batch)
+        obs, act, rew, next_obs, done, horizon = self._tensors(batch)
         cfg = self.cfg
         self.updates += 1
 
@@ -198,7 +202,8 @@ class OffPolicyAgent:
                 a_next = (a_next + eps).clamp_(-1.0, 1.0)
             q_next = self.critic_target(next_obs, a_next)  # (n, B)
             q_next = q_next.amin(0) if q_next.shape[0] > 1 else q_next[0]  # clipped double Q
-            y = rew + cfg.discount * (1.0 - done) * q_next  # Bellman target
+            discount = cfg.discount if horizon is None else torch.pow(cfg.discount, horizon)
+            y = rew + discount * (1.0 - done) * q_next  # Bellman target (n-step: gamma^m)
 
         # critic loss sum_k mean_B (C_k(s, a) - y)^2; gradients computed in closed form
         self.critic_opt.zero_grad()

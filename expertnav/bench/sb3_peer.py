@@ -16,14 +16,41 @@ from typing import Optional
 import numpy as np
 
 
+def _tqdm_callback(total: int):
+    """A tqdm progress bar for SB3's ``learn`` (its own bar needs ``rich``, which we do not install)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+    from tqdm import tqdm
+
+    class _Bar(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.bar = tqdm(total=total, desc="SB3 TD3 peer", unit="step", mininterval=5.0)
+
+        def _on_step(self) -> bool:
+            self.bar.update(self.training_env.num_envs)
+            return True
+
+        def _on_training_end(self) -> None:
+            self.bar.close()
+
+    return _Bar()
+
+
 def run_sb3_peer(out: str | Path, steps: int, demos: str | Path, seed: int = 0, eval_episodes: int = 100,
-                 eval_seed: int = 12345, coefficients: Optional[dict] = None, progress: bool = False) -> dict:
-    """Train SB3 TD3 for ``steps`` env steps and evaluate it; returns and writes the result."""
+                 eval_seed: int = 12345, coefficients: Optional[dict] = None, progress: bool = False,
+                 num_envs: int = 16, updates_per_step: float = 0.25) -> dict:
+    """Train SB3 TD3 for ``steps`` env steps and evaluate it; returns and writes the result.
+
+    ``num_envs`` copies of ``expertnav/Nav-v0`` in SB3's ``DummyVecEnv`` and
+    ``num_envs * updates_per_step`` gradient steps per vector step: the env steps and the number of
+    updates of our recipe (16 envs, 0.25 updates per env step). ``num_envs=1, updates_per_step=1``
+    is SB3's single-env default (one update per env step, 4x our updates: ~2 h for 300k steps here).
+    """
     import torch
     from stable_baselines3 import TD3
+    from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.noise import NormalActionNoise
 
-    from expertnav.env import NavEnv
+    from expertnav.env import ENV_ID, register_envs
     from expertnav.evaluate import evaluate_policy
     from expertnav.rewards import make_reward
     from expertnav.rollout import rollout_pairs
@@ -31,13 +58,17 @@ def run_sb3_peer(out: str | Path, steps: int, demos: str | Path, seed: int = 0, 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
-    env = NavEnv("training_arena", reward_fn=make_reward("hc_obs"))
-    # SB3 defaults throughout, except Gaussian exploration noise (SB3's TD3 has none by default;
-    # 0.1 is the value of its documentation's example and of rl-baselines3-zoo)
-    model = TD3("MlpPolicy", env, seed=seed, verbose=0, device="cpu",
+    register_envs()
+    env = make_vec_env(ENV_ID, n_envs=num_envs, seed=seed,
+                       env_kwargs={"world": "training_arena", "reward_fn": make_reward("hc_obs")})
+    gradient_steps = max(1, int(round(num_envs * updates_per_step)))
+    # SB3 defaults throughout (MlpPolicy [400, 300], batch 256, Adam 1e-3, its replay buffer), except
+    # the update count above and Gaussian exploration noise (SB3's TD3 has none by default; 0.1 is
+    # the value of its documentation's example and of rl-baselines3-zoo)
+    model = TD3("MlpPolicy", env, seed=seed, verbose=0, device="cpu", gradient_steps=gradient_steps,
                 action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)))
     t0 = time.time()
-    model.learn(total_timesteps=int(steps), progress_bar=progress)
+    model.learn(total_timesteps=int(steps), callback=_tqdm_callback(int(steps)) if progress else None)
     wall = time.time() - t0
     model.save(out / "sb3_td3")
 
@@ -50,6 +81,8 @@ def run_sb3_peer(out: str | Path, steps: int, demos: str | Path, seed: int = 0, 
     t5 = json.loads((out / "eval" / "table5.json").read_text())["policy"]
     res = {"steps": int(steps), "wall": wall, "success": ev["success"], "collision": ev["collision"],
            "timeout": ev["timeout"], "table5": t5, "seed": seed,
+           "num_envs": num_envs, "gradient_steps_per_vec_step": gradient_steps,
+           "updates": int(model._n_updates),
            "note": "stable-baselines3 TD3, MlpPolicy defaults, its replay buffer, hc_obs reward"}
     (out / "result.json").write_text(json.dumps(res, indent=2))
     del summary

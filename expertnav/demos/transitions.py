@@ -30,8 +30,9 @@ def _final_obs(demo, obs_last: np.ndarray) -> np.ndarray:
 
 
 def demo_transitions(demos: Sequence, reward_fn: Callable) -> dict[str, np.ndarray]:
-    """All transitions of ``demos``: obs (M, 24), act (M, 2), rew (M,), next_obs (M, 24),
-    done (M,) float32 (1 only for each file's last transition)."""
+    """All transitions of ``demos``, file after file: obs (M, 24), act (M, 2), rew (M,),
+    next_obs (M, 24), done (M,) float32 (1 only for each file's last transition), and
+    episode_end (M,) bool (True on each file's last transition)."""
     obs_l, act_l, next_l, goal_l = [], [], [], []
     for d in demos:
         obs = d.observations()
@@ -53,4 +54,4 @@ def demo_transitions(demos: Sequence, reward_fn: Callable) -> dict[str, np.ndarr
     rew = np.asarray(reward_fn(obs, vw, nxt, goal, collision), dtype=np.float32)
     done = (goal | collision).astype(np.float32)
     assert obs.shape[1] == OBS_DIM
-    return {"obs": obs, "act": act, "rew": rew, "next_obs": nxt, "done": done}
+    return {"obs": obs, "act": act, "rew": rew, "next_obs": nxt, "done": done, "episode_end": goal}

@@ -187,6 +187,19 @@ def test_terminal_transitions_do_not_bootstrap():
     assert info["target_q_max"] == pytest.approx(float(batch["rew"].max()), abs=1e-6)
 
 
+def test_nstep_target_bootstraps_with_gamma_to_the_horizon():
+    batch = random_batch(np.random.default_rng(9))
+    batch["done"][:] = 0
+    info = {}
+    for m in (1, 3):
+        agent = make_agent(AgentConfig(), 0)  # same weights and smoothing noise for both
+        info[m] = agent.update({**batch, "horizon": np.full(B, m, np.float32)})
+    r = float(batch["rew"].astype(np.float64).mean())
+    gamma = AgentConfig().discount
+    assert info[3]["target_q_mean"] - r == pytest.approx(gamma ** 2 * (info[1]["target_q_mean"] - r), rel=1e-4)
+    assert abs(info[1]["target_q_mean"] - r) > 1e-3  # the bootstrap term is not zero
+
+
 @pytest.mark.parametrize("algo", ["td3", "ddpg"])
 def test_learns_one_step_problem(algo):
     # actor_lr 1e-4: at 1e-3 the actor first follows the still-linear Q to a corner of [-1, 1]^2
