@@ -3,10 +3,11 @@
 # 40 + 2 or 42, r_g 100, r_c -100, 500-step episodes) are the config defaults; the departures
 # below were measured (README, "Differences from the paper"): 16 envs at 0.25 updates per env
 # step, Adam 1e-4 (actor) / 3e-4 (critic), a go-to-goal warm-up, a goal-distance curriculum,
-# decaying exploration noise.
+# decaying exploration noise, 5-step TD targets.
 # About 195k updates: ~50 minutes of one 2-core laptop CPU.
 env: {world: training_arena, num_envs: 16}
 agent: {algo: td3, actor_lr: 0.0001, critic_lr: 0.0003}
+buffer: {n_step: 5}
 train:
   steps: 800000
   warmup_steps: 20000
