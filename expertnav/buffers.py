@@ -43,6 +43,12 @@ def _as_rows(name: str, value: Any, n: Optional[int], shape: tuple[int, ...]) ->
     return a
 
 
+def _stored_fields(src: Mapping[str, Any], present) -> dict[str, Any]:
+    """The buffer fields of a saved state or ``.npz`` file; ``horizon`` is optional (files
+    written before n-step returns hold one-step transitions)."""
+    return {k: src[k] for k in FIELDS if k != "horizon" or k in present}
+
+
 class TransitionStore:
     """Preallocated float32 arrays of transitions; the first ``size`` rows are valid."""
 
@@ -185,12 +191,12 @@ class ExpertBuffer(TransitionStore):
 
     @classmethod
     def from_state_dict(cls, state: Mapping[str, Any]) -> "ExpertBuffer":
-        return cls.from_arrays(*(state[k] for k in FIELDS[:5]), horizon=state.get("horizon"))
+        return cls.from_arrays(**_stored_fields(state, state.keys()))
 
     @classmethod
     def from_file(cls, path: Union[str, Path]) -> "ExpertBuffer":
         with np.load(path) as z:
-            return cls.from_arrays(*(z[k] for k in FIELDS[:5]), horizon=z["horizon"] if "horizon" in z.files else None)
+            return cls.from_arrays(**_stored_fields(z, z.files))
 
 
 class MixedSampler:

@@ -26,6 +26,8 @@ class NStepAccumulator:
     the entries of its env, when the env's episode ends.
     """
 
+    _STATE = ("obs", "act", "ret", "m", "len")  #: the arrays that :meth:`state_dict` saves
+
     def __init__(self, num_envs: int, n: int, gamma: float, obs_dim: int = OBS_DIM, act_dim: int = ACT_DIM):
         if n < 1:
             raise ValueError(f"n-step horizon must be >= 1, got {n}")
@@ -66,10 +68,10 @@ class NStepAccumulator:
         return res
 
     def state_dict(self) -> dict:
-        return {k: getattr(self, k).copy() for k in ("obs", "act", "ret", "m", "len")}
+        return {k: getattr(self, k).copy() for k in self._STATE}
 
     def load_state_dict(self, state: dict) -> None:
-        for k in ("obs", "act", "ret", "m", "len"):
+        for k in self._STATE:
             getattr(self, k)[...] = state[k]
 
 

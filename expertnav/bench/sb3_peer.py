@@ -78,12 +78,11 @@ def run_sb3_peer(out: str | Path, steps: int, demos: str | Path, seed: int = 0, 
     ev = rollout_pairs(policy, "training_arena", episodes=eval_episodes, seed=eval_seed, goal_distance=(1.5, 6.0))
     summary = evaluate_policy(policy, demos, out / "eval", episodes=eval_episodes, coefficients=coefficients,
                               train_world="training_arena", label="SB3 TD3", verbose=False)
-    t5 = json.loads((out / "eval" / "table5.json").read_text())["policy"]
+    t5 = summary["table5"]["policy"]  # the row also written to eval/table5.json
     res = {"steps": int(steps), "wall": wall, "success": ev["success"], "collision": ev["collision"],
            "timeout": ev["timeout"], "table5": t5, "seed": seed,
            "num_envs": num_envs, "gradient_steps_per_vec_step": gradient_steps,
            "updates": int(model._n_updates),
            "note": "stable-baselines3 TD3, MlpPolicy defaults, its replay buffer, hc_obs reward"}
     (out / "result.json").write_text(json.dumps(res, indent=2))
-    del summary
     return res
