@@ -98,6 +98,73 @@ class Actor(nn.Module):
     def forward(self, obs: Tensor) -> Tensor:
         return self.decoder(self.encoder(self.scale(obs)))
 
+    # -- manual gradients (no autograd graph: the TD3 actor step; tests compare to autograd)
+    @torch.no_grad()
+    def activations(self, obs: Tensor) -> "_ActorActivations":
+        """Every layer's output for ``obs`` (B, 24); ``.a`` is ``forward(obs)`` (B, 2)."""
+        enc, dec = self.encoder, self.decoder
+        x = self.scale(obs)
+        xl, xi = x[:, :N_BAGS], x[:, N_BAGS:]
+        e1 = torch.relu_(enc.external[0](xl))
+        i1 = torch.relu_(enc.internal[0](xi))
+        c = torch.cat([enc.external[2](e1), enc.internal[2](i1)], -1)
+        s1 = torch.relu_(enc.state[0](c))
+        s2 = enc.state[2](s1)  # state encoding (B, 36)
+        h1 = torch.relu_(dec[0](s2))  # (B, 800)
+        h2 = torch.relu_(dec[2](h1))  # (B, 600)
+        a = torch.tanh_(dec[4](h2))  # (B, 2)
+        return _ActorActivations(xl, xi, e1, i1, c, s1, s2, h1, h2, a)
+
+    @torch.no_grad()
+    def backward_(self, A: "_ActorActivations", grad_a: Tensor) -> None:
+        """Set every parameter's ``.grad`` (overwritten, in place where it exists) to the gradient
+        of ``sum(grad_a * forward(obs))``, from the activations ``A`` of :meth:`activations` and
+        ``grad_a`` (B, 2): the backward pass autograd would run, without its graph."""
+        enc, dec = self.encoder, self.decoder
+        dz = grad_a * (1.0 - A.a * A.a)  # tanh'
+        dz = _relu_grad(_linear_backward(dec[4], A.h2, dz), A.h2, 0)
+        dz = _relu_grad(_linear_backward(dec[2], A.h1, dz), A.h1, 0)
+        ds2 = _linear_backward(dec[0], A.s2, dz)
+        dc = _linear_backward(enc.state[0], A.c, _relu_grad(_linear_backward(enc.state[2], A.s1, ds2), A.s1, 0))
+        de1 = _relu_grad(_linear_backward(enc.external[2], A.e1, dc[:, :EXT_OUT]), A.e1, 0)
+        _linear_backward(enc.external[0], A.xl, de1, need_input_grad=False)
+        di1 = _relu_grad(_linear_backward(enc.internal[2], A.i1, dc[:, EXT_OUT:]), A.i1, 0)
+        _linear_backward(enc.internal[0], A.xi, di1, need_input_grad=False)
+
+
+class _ActorActivations(NamedTuple):
+    """Saved layer outputs of one actor forward pass, each (B, width)."""
+
+    xl: Tensor  #: scaled lidar bags (20)
+    xi: Tensor  #: scaled internal state (4)
+    e1: Tensor  #: external encoder hidden (20)
+    i1: Tensor  #: internal encoder hidden (4)
+    c: Tensor  #: concatenated encodings (18)
+    s1: Tensor  #: state encoder hidden (18)
+    s2: Tensor  #: state encoding (36)
+    h1: Tensor  #: action decoder hidden 1 (800)
+    h2: Tensor  #: action decoder hidden 2 (600)
+    a: Tensor  #: action (2)
+
+
+def _write_grad(p: Tensor, op, *args, **kwargs) -> None:
+    """``p.grad = op(*args)``, written in place (``out=``) where ``p.grad`` already exists, so that
+    gradients that are views of one flat buffer stay views (no allocation, no copy)."""
+    if p.grad is None:
+        p.grad = op(*args, **kwargs)
+    else:
+        op(*args, **kwargs, out=p.grad)
+
+
+def _linear_backward(lin: nn.Linear, x: Tensor, grad_out: Tensor,
+                     need_input_grad: bool = True) -> Optional[Tensor]:
+    """Manual backward of ``lin(x)``: set ``lin.weight.grad`` (out, in) = grad_out^T x and
+    ``lin.bias.grad`` = sum_B grad_out; return the input gradient ``grad_out W`` (B, in) or None."""
+    _write_grad(lin.weight, torch.mm, grad_out.t(), x)
+    if lin.bias is not None:
+        _write_grad(lin.bias, torch.sum, grad_out, 0)
+    return torch.mm(grad_out, lin.weight) if need_input_grad else None
+
 
 class Critic(nn.Module):
     """One critic C of Table 2: ``(obs (B, 24), a (B, 2)) -> Q (B, 1)``.
@@ -173,11 +240,11 @@ class StackedLinear(nn.Module):
 
     def backward_(self, x: Tensor, grad_out: Tensor, need_input_grad: bool = True) -> Optional[Tensor]:
         """Manual backward of ``forward(x)`` for all members: set (overwrite) ``weight.grad`` and
-        ``bias.grad`` from ``x`` (n, B, in) and ``grad_out`` (n, B, out); return the input gradient
-        (n, B, in), or None. The same kernels autograd would run."""
-        self.weight.grad = torch.bmm(x.transpose(1, 2), grad_out)
+        ``bias.grad`` (in place where they exist) from ``x`` (n, B, in) and ``grad_out`` (n, B, out);
+        return the input gradient (n, B, in), or None. The same kernels autograd would run."""
+        _write_grad(self.weight, torch.bmm, x.transpose(1, 2), grad_out)
         if self.bias is not None:
-            self.bias.grad = grad_out.sum(1, keepdim=True)
+            _write_grad(self.bias, torch.sum, grad_out, 1, keepdim=True)
         return torch.bmm(grad_out, self.weight.transpose(1, 2)) if need_input_grad else None
 
     def extra_repr(self) -> str:
@@ -237,15 +304,44 @@ class CriticEnsemble(nn.Module):
             layer.store_linear(k, c.get_submodule(name))
         return c
 
+    @classmethod
+    @torch.no_grad()
+    def join(cls, *ensembles: "CriticEnsemble") -> "CriticEnsemble":
+        """One ensemble whose members are those of ``ensembles``, in order, *sharing* their weights:
+        afterwards every parameter of every given ensemble is a view of the joint weights, so the
+        joint ensemble runs all of them in one batched matmul per layer (TD3: the twin critics and
+        their targets, each pair on its own inputs) and stays in step with their updates."""
+        joint = cls.__new__(CriticEnsemble)
+        CriticEnsemble.__init__(joint, sum(e.n for e in ensembles), ensembles[0].scale.enabled)
+        joint.to(ensembles[0].scale.scale.device)
+        for name in _CRITIC_LAYERS:
+            layer: StackedLinear = getattr(joint, name.replace(".", "_"))
+            parts = [getattr(e, name.replace(".", "_")) for e in ensembles]
+            for attr in ("weight", "bias"):
+                if getattr(layer, attr) is None:
+                    continue
+                big = getattr(layer, attr)
+                big.copy_(torch.cat([getattr(p, attr) for p in parts]))
+                start = 0
+                for p in parts:
+                    param = getattr(p, attr)
+                    param.data = big[start:start + p.n]
+                    start += p.n
+        return joint
+
     # -- evaluation
     def _activations(self, obs: Tensor, act: Tensor, member: Optional[int] = None) -> "_CriticActivations":
-        """Every layer's output (post-ReLU where the table has a ReLU), all ``(n, B, width)``."""
+        """Every layer's output (post-ReLU where the table has a ReLU), all ``(n, B, width)``.
+
+        ``obs`` (B, 24) and ``act`` (B, 2) are shared by the members; (n, B, 24) and (n, B, 2)
+        give each member its own."""
         m = member
         n = self.n if m is None else 1
         x = self.scale(obs)
-        xl = x[:, :N_BAGS].unsqueeze(0).expand(n, -1, -1)
-        xi = x[:, N_BAGS:].unsqueeze(0).expand(n, -1, -1)
-        ae = act.unsqueeze(0).expand(n, -1, -1)
+        if x.dim() == 2:
+            x = x.unsqueeze(0).expand(n, -1, -1)
+        xl, xi = x[..., :N_BAGS], x[..., N_BAGS:]
+        ae = act.unsqueeze(0).expand(n, -1, -1) if act.dim() == 2 else act
         e1 = torch.relu_(self.encoder_external_0.forward(xl, m))
         i1 = torch.relu_(self.encoder_internal_0.forward(xi, m))
         c = torch.cat([self.encoder_external_2.forward(e1, m), self.encoder_internal_2.forward(i1, m)], -1)
@@ -266,7 +362,14 @@ class CriticEnsemble(nn.Module):
     def td_backward(self, obs: Tensor, act: Tensor, target: Tensor) -> tuple[Tensor, Tensor]:
         """Critic loss ``sum_k mean_B (Q_k(s, a) - y)^2`` and its gradient in every parameter's
         ``.grad`` (overwritten). ``target`` y (B,). Returns ``(loss (), Q (n, B))``."""
-        A = self._activations(obs, act)
+        return self.td_backward_from(self._activations(obs, act), target)
+
+    @torch.no_grad()
+    def td_backward_from(self, A: "_CriticActivations", target: Tensor) -> tuple[Tensor, Tensor]:
+        """:meth:`td_backward` from saved activations ``A``: this ensemble's own forward pass, or
+        that of a :meth:`join` whose first ``n`` members are this ensemble's."""
+        if A.q.shape[0] != self.n:
+            A = _CriticActivations(*(t[:self.n] for t in A))
         d = A.q.squeeze(-1) - target  # (n, B)
         loss = d.square().mean(1).sum()
         dq = d.mul(2.0 / d.shape[1]).unsqueeze(-1)  # dL/dQ (n, B, 1)

@@ -13,12 +13,15 @@ One update (batch of B transitions, actions in actor space ``[-1, 1]^2``):
 Speed (the update is the CPU training bottleneck; ``expertnav bench train`` measures it):
 
 - the critics are stacked into one batched module
-  (:class:`~expertnav.agents.networks.CriticEnsemble`: one ``bmm`` per layer for both);
-- the critic gradients are computed in closed form (``CriticEnsemble.td_backward``, and
-  ``action_gradient`` for the actor step, where the critic weights get no gradient), the same
-  kernels autograd would run without its graph bookkeeping; only the actor uses autograd;
-- :class:`FastAdam` calls the fused Adam kernel directly;
-- each network's parameters live in one flat tensor, so the soft update is one ``lerp_`` each;
+  (:class:`~expertnav.agents.networks.CriticEnsemble`: one ``bmm`` per layer for both), and they
+  share per-layer weight tensors with their targets (``CriticEnsemble.join``), so that
+  ``C_k(s, a)`` and ``C'_k(s', a')`` are one forward pass of four members;
+- every gradient is computed in closed form (``CriticEnsemble.td_backward_from``,
+  ``action_gradient`` for the actor step, where the critic weights get no gradient, and
+  ``Actor.backward_``): the kernels autograd would run, without its graph, written in place;
+- :class:`FastAdam` calls the fused Adam kernel directly; the actor's parameters and gradients
+  live in one flat tensor each, so its Adam step and soft update are one kernel call, and the
+  critics' soft update is one ``_foreach_lerp_``;
 - one host sync per update for the logged stats;
 - ``torch.set_flush_denormal(True)``: denormal numbers in Adam's state otherwise halve the speed
   after a few thousand updates.
@@ -56,6 +59,40 @@ def flatten_parameters(module: torch.nn.Module) -> Tensor:
         p.data = flat[offset:offset + n].view_as(p)
         offset += n
     return flat
+
+
+def flatten_gradients(module: torch.nn.Module, flat: Tensor) -> Tensor:
+    """Give ``module``'s parameters (flattened into ``flat`` by :func:`flatten_parameters`)
+    gradients that are views of one zero tensor shaped like ``flat``; set it as ``flat.grad`` and
+    return it. The manual backward passes write into these views in place, so one optimizer step
+    over ``flat`` updates the whole network."""
+    grad = torch.zeros_like(flat)
+    offset = 0
+    for p in module.parameters():
+        n = p.numel()
+        p.grad = grad[offset:offset + n].view_as(p)
+        offset += n
+    flat.grad = grad
+    return grad
+
+
+def flat_adam_state(state: Mapping[str, Any]) -> dict[str, Any]:
+    """An Adam ``state_dict`` over a network's parameters, one entry per parameter (checkpoints
+    before the flat optimizer), as the ``state_dict`` of the same Adam over their concatenation
+    (:func:`flatten_parameters`): moments concatenated in parameter order, the step shared."""
+    ids = state["param_groups"][0]["params"]
+    if len(ids) == 1:
+        return dict(state)
+    group = {**state["param_groups"][0], "params": [0]}
+    per_param = state["state"]
+    out: dict[str, Any] = {"state": {}, "param_groups": [group]}
+    if per_param:
+        out["state"][0] = {
+            "step": per_param[ids[0]]["step"],
+            "exp_avg": torch.cat([per_param[i]["exp_avg"].reshape(-1) for i in ids]),
+            "exp_avg_sq": torch.cat([per_param[i]["exp_avg_sq"].reshape(-1) for i in ids]),
+        }
+    return out
 
 
 class FastAdam:
@@ -150,9 +187,15 @@ class OffPolicyAgent:
         self.noise_rng.manual_seed(self.seed + 1)
         self.updates = 0
         # (target, online) flat parameter vectors for the soft update
-        self._flat = [(flatten_parameters(t), flatten_parameters(s)) for t, s in
-                      ((self.actor_target, self.actor), (self.critic_target, self.critic))]
-        self.actor_opt = FastAdam(self.actor.parameters(), cfg.actor_lr)
+        # the actor and its target: each one flat vector (soft update = one lerp_); one Adam over
+        # the actor's (Adam is elementwise: per-parameter Adam's arithmetic in one kernel call)
+        self._actor_flat = (flatten_parameters(self.actor_target), flatten_parameters(self.actor))
+        flatten_gradients(self.actor, self._actor_flat[1])
+        self.actor_opt = FastAdam([self._actor_flat[1]], cfg.actor_lr)
+        # the critics and their targets share per-layer weights (n online members, then n target
+        # members), so that C_k(s, a) and C'_k(s', a') run as one batched matmul per layer
+        self._critic_pair = CriticEnsemble.join(self.critic, self.critic_target)
+        self._critic_params = (list(self.critic_target.parameters()), list(self.critic.parameters()))
         self.critic_opt = FastAdam(self.critic.parameters(), cfg.critic_lr)
 
     def _policy_delay(self, cfg: AgentConfig) -> int:
@@ -194,20 +237,25 @@ class OffPolicyAgent:
         cfg = self.cfg
         self.updates += 1
 
+        n = self.n_critics
         with torch.no_grad():
             a_next = self.actor_target(next_obs)
             if self.smoothing:  # target policy smoothing, in actor space
                 eps = torch.randn(a_next.shape, generator=self.noise_rng, device=self.device)
                 eps = (eps * cfg.policy_noise).clamp_(-cfg.noise_clip, cfg.noise_clip)
                 a_next = (a_next + eps).clamp_(-1.0, 1.0)
-            q_next = self.critic_target(next_obs, a_next)  # (n, B)
-            q_next = q_next.amin(0) if q_next.shape[0] > 1 else q_next[0]  # clipped double Q
+            # one pass: members :n are C_k(s, a) (kept for the backward), n: are C'_k(s', a')
+            acts = self._critic_pair._activations(
+                torch.cat([obs.expand(n, -1, -1), next_obs.expand(n, -1, -1)]),
+                torch.cat([act.expand(n, -1, -1), a_next.expand(n, -1, -1)]))
+            q_next = acts.q[n:, :, 0]  # (n, B)
+            q_next = q_next.amin(0) if n > 1 else q_next[0]  # clipped double Q
             discount = cfg.discount if horizon is None else torch.pow(cfg.discount, horizon)
             y = rew + discount * (1.0 - done) * q_next  # Bellman target (n-step: gamma^m)
 
-        # critic loss sum_k mean_B (C_k(s, a) - y)^2; gradients computed in closed form
-        self.critic_opt.zero_grad()
-        critic_loss, q = self.critic.td_backward(obs, act, y)
+        # critic loss sum_k mean_B (C_k(s, a) - y)^2; gradients computed in closed form, written
+        # over the previous ones (every parameter gets one), so no zero_grad
+        critic_loss, q = self.critic.td_backward_from(acts, y)
         self.critic_opt.step()
 
         q1 = q[0]
@@ -215,11 +263,10 @@ class OffPolicyAgent:
         actor_updated = self.updates % self.policy_delay == 0
         if actor_updated:
             # actor loss -mean_B C_1(s, A(s)): dQ_1/da from the critic (its weights get no
-            # gradient), then backpropagated through the actor by autograd
-            a = self.actor(obs)
-            q_pi, dq_da = self.critic.action_gradient(obs, a.detach(), member=0)
-            self.actor_opt.zero_grad()
-            a.backward(dq_da.mul_(-1.0 / a.shape[0]))
+            # gradient), then backpropagated through the actor, both in closed form
+            acts = self.actor.activations(obs)
+            q_pi, dq_da = self.critic.action_gradient(obs, acts.a, member=0)
+            self.actor.backward_(acts, dq_da.mul_(-1.0 / obs.shape[0]))
             self.actor_opt.step()
             self.soft_update()
             stats.append(-q_pi.mean())
@@ -237,18 +284,18 @@ class OffPolicyAgent:
     @torch.no_grad()
     def soft_update(self) -> None:
         """theta' <- theta' + tau (theta - theta') for both targets (Polyak averaging)."""
-        for target, online in self._flat:
-            target.lerp_(online, self.cfg.tau)
+        self._actor_flat[0].lerp_(self._actor_flat[1], self.cfg.tau)
+        torch._foreach_lerp_(*self._critic_params, self.cfg.tau)
 
     # --------------------------------------------------------------------------- checkpoints
     def state_dict(self) -> dict[str, Any]:
         """A snapshot (deep copy) of networks, targets, optimizers, update counter and noise RNG."""
         return copy.deepcopy({
             "algo": self.algo,
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
-            "actor_target": self.actor_target.state_dict(),
-            "critic_target": self.critic_target.state_dict(),
+            # cloned: the parameters are views of shared (flat / joint) tensors, and a snapshot
+            # of one network must not carry the others' storage
+            **{name: {k: v.clone() for k, v in getattr(self, name).state_dict().items()}
+               for name in ("actor", "critic", "actor_target", "critic_target")},
             "actor_opt": self.actor_opt.state_dict(),
             "critic_opt": self.critic_opt.state_dict(),
             "updates": self.updates,
@@ -263,7 +310,7 @@ class OffPolicyAgent:
         self.critic.load_state_dict(state["critic"])
         self.actor_target.load_state_dict(state["actor_target"])
         self.critic_target.load_state_dict(state["critic_target"])
-        self.actor_opt.load_state_dict(state["actor_opt"])
+        self.actor_opt.load_state_dict(flat_adam_state(state["actor_opt"]))
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.updates = int(state["updates"])
         self.noise_rng.set_state(state["noise_rng"].cpu())

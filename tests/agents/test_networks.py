@@ -187,3 +187,51 @@ def test_action_gradient_equals_autograd():
         assert torch.allclose(q, ref, atol=1e-5)
         assert torch.allclose(da, g, rtol=1e-4, atol=1e-6)
     assert all(p.grad is None for p in twin.parameters())  # the critic itself gets no gradient
+
+
+def test_manual_actor_gradients_equal_autograd_and_write_in_place():
+    torch.manual_seed(6)
+    actor = Actor()
+    obs = _obs(42, seed=1)
+    g = torch.randn(42, 2)
+    (actor(obs) * g).sum().backward()
+    auto = {n: p.grad.clone() for n, p in actor.named_parameters()}
+    views = {n: torch.full_like(p, 7.0) for n, p in actor.named_parameters()}
+    for n, p in actor.named_parameters():
+        p.grad = views[n]  # stale values, to be overwritten in place
+    acts = actor.activations(obs)
+    assert torch.equal(acts.a, actor(obs).detach())
+    actor.backward_(acts, g)
+    for n, p in actor.named_parameters():
+        assert p.grad is views[n], n  # written into the existing tensor
+        assert torch.allclose(p.grad, auto[n], rtol=1e-4, atol=1e-6), n
+        assert torch.count_nonzero(p.grad) > 0, n
+
+
+def test_joined_ensembles_share_weights_and_run_members_on_their_own_inputs():
+    twin_a, (c1, c2) = _twin_and_critics(7)
+    twin_b, (c3, c4) = _twin_and_critics(8)
+    joint = CriticEnsemble.join(twin_a, twin_b)
+    assert joint.n == 4
+    for name, layer in _linears(joint, StackedLinear):
+        a, b = getattr(twin_a, name).weight, getattr(twin_b, name).weight
+        assert a.data_ptr() == layer.weight.data_ptr()  # views, no copies
+        assert b.data_ptr() == layer.weight[2:].data_ptr()
+    obs, obs2 = _obs(10, seed=2), _obs(10, seed=3)
+    act, act2 = torch.rand(10, 2) * 2 - 1, torch.rand(10, 2) * 2 - 1
+    with torch.no_grad():
+        acts = joint._activations(torch.stack([obs, obs, obs2, obs2]), torch.stack([act, act, act2, act2]))
+        q = acts.q[..., 0]
+        for k, (c, o, a) in enumerate(((c1, obs, act), (c2, obs, act), (c3, obs2, act2), (c4, obs2, act2))):
+            assert torch.allclose(q[k], c(o, a)[:, 0], atol=1e-5), k
+        # an update of a member is an update of the joint weights
+        twin_b.fc.weight.add_(1.0)
+        assert torch.equal(joint.fc.weight[2:], twin_b.fc.weight)
+    # the TD backward from the joint pass equals the twin's own
+    y = torch.randn(10)
+    loss_joint, q_joint = twin_a.td_backward_from(acts, y)
+    grads = {n: p.grad.clone() for n, p in twin_a.named_parameters()}
+    loss, q_own = twin_a.td_backward(obs, act, y)
+    assert torch.equal(loss_joint, loss) and torch.equal(q_joint, q_own)
+    for n, p in twin_a.named_parameters():
+        assert torch.equal(p.grad, grads[n]), n

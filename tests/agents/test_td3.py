@@ -139,43 +139,44 @@ def test_soft_update_is_polyak_with_tau():
     assert torch.allclose(agent.critic_target.fc.weight, 0.75 * t0 + 0.25 * w, atol=1e-6)
 
 
-class _Spy(torch.nn.Module):
-    """Records the actions a critic target is queried with."""
-
-    def __init__(self, inner):
-        super().__init__()
-        self.inner, self.acts, self.qs = inner, [], []
-
-    def forward(self, obs, act, member=None):
-        q = self.inner(obs, act, member)
-        self.acts.append(act.clone())
-        self.qs.append(q.clone())
-        return q
+def _expected_target_mean(agent, batch, cfg, smoothing):
+    """r + gamma min_k C'_k(s', a') recomputed from the public target networks, with the
+    smoothing noise drawn from a copy of the agent's noise generator; also returns a' and A'(s')."""
+    next_obs = torch.from_numpy(batch["next_obs"])
+    g = torch.Generator().manual_seed(0)
+    g.set_state(agent.noise_rng.get_state())
+    with torch.no_grad():
+        a_det = agent.actor_target(next_obs)
+        eps = torch.randn(a_det.shape, generator=g) * cfg.policy_noise
+        a_used = (a_det + (eps.clamp(-cfg.noise_clip, cfg.noise_clip) if smoothing else 0)).clamp(-1, 1)
+        a_unclipped = (a_det + eps).clamp(-1, 1)
+        q = agent.critic_target(next_obs, a_used)
+        q_unclipped = agent.critic_target(next_obs, a_unclipped)
+    r = torch.from_numpy(batch["rew"])
+    y = r + cfg.discount * q.min(0).values  # clipped double Q
+    y_unclipped = r + cfg.discount * q_unclipped.min(0).values
+    return y.mean().item(), y_unclipped.mean().item(), a_used, a_det
 
 
 def test_target_smoothing_clipped_noise_and_min_of_twins():
     cfg = AgentConfig(policy_noise=5.0, noise_clip=0.1)  # huge noise: the clip decides
     agent = make_agent(cfg, 0)
-    spy = agent.critic_target = _Spy(agent.critic_target)
     batch = random_batch(np.random.default_rng(5))
     batch["done"][:] = 0
-    with torch.no_grad():
-        a_det = agent.actor_target(torch.from_numpy(batch["next_obs"]))
-    info = agent.update(batch)
-    a_used, q = spy.acts[0], spy.qs[0]
+    y, y_unclipped, a_used, a_det = _expected_target_mean(agent, batch, cfg, smoothing=True)
     diff = (a_used - a_det).abs()
-    assert diff.max() <= 0.1 + 1e-6  # noise clipped to noise_clip
-    assert (diff > 0.09).float().mean() > 0.5  # and mostly at the clip (sigma >> clip)
-    assert torch.all(a_used.abs() <= 1)
-    y = torch.from_numpy(batch["rew"]) + cfg.discount * q.min(0).values  # clipped double Q
-    assert info["target_q_mean"] == pytest.approx(y.mean().item(), rel=1e-5, abs=1e-5)
+    assert diff.max() <= 0.1 + 1e-6 and (diff > 0.09).float().mean() > 0.5  # mostly at the clip
+    info = agent.update(batch)
+    assert info["target_q_mean"] == pytest.approx(y, rel=1e-5, abs=1e-5)
+    assert abs(info["target_q_mean"] - y_unclipped) > 1e-4  # the noise clip matters here
 
-    ddpg = make_agent(AgentConfig(algo="ddpg", policy_noise=5.0), 0)
-    spy = ddpg.critic_target = _Spy(ddpg.critic_target)
-    with torch.no_grad():
-        a_det = ddpg.actor_target(torch.from_numpy(batch["next_obs"]))
-    ddpg.update(batch)
-    assert torch.equal(spy.acts[0], a_det)  # DDPG: no smoothing
+    ddpg_cfg = AgentConfig(algo="ddpg", policy_noise=5.0)
+    ddpg = make_agent(ddpg_cfg, 0)
+    y, y_noisy, a_used, a_det = _expected_target_mean(ddpg, batch, ddpg_cfg, smoothing=False)
+    assert torch.equal(a_used, a_det)
+    info = ddpg.update(batch)
+    assert info["target_q_mean"] == pytest.approx(y, rel=1e-5, abs=1e-5)  # DDPG: no smoothing
+    assert abs(info["target_q_mean"] - y_noisy) > 1e-4
 
 
 def test_terminal_transitions_do_not_bootstrap():
@@ -287,3 +288,103 @@ def test_fast_adam_matches_torch_fused_adam_bit_for_bit():
         for p, q in zip(ref_p, our_p):
             assert torch.equal(p, q), step
     assert ours.state[our_p[0]]["step"].item() == 6
+
+
+def _reference_td3(agent, cfg):
+    """Plain autograd TD3 (sfujim's update) over copies of the agent's networks and noise stream."""
+    from expertnav.agents.networks import Actor
+
+    def actor_copy(src):
+        a = Actor(cfg.scale_inputs)
+        a.load_state_dict(src.state_dict())
+        return a
+
+    ref = {"actor": actor_copy(agent.actor), "actor_t": actor_copy(agent.actor_target),
+           "critics": [agent.critic.member(k) for k in range(2)],
+           "critics_t": [agent.critic_target.member(k) for k in range(2)]}
+    ref["actor_opt"] = torch.optim.Adam(ref["actor"].parameters(), lr=cfg.actor_lr)
+    ref["critic_opt"] = torch.optim.Adam([p for c in ref["critics"] for p in c.parameters()], lr=cfg.critic_lr)
+    ref["rng"] = torch.Generator().manual_seed(0)
+    ref["rng"].set_state(agent.noise_rng.get_state())
+    return ref
+
+
+def _reference_update(ref, cfg, batch, step):
+    obs, act, next_obs = (torch.from_numpy(batch[k]) for k in ("obs", "act", "next_obs"))
+    rew, done = torch.from_numpy(batch["rew"]), torch.from_numpy(batch["done"])
+    with torch.no_grad():
+        a_next = ref["actor_t"](next_obs)
+        eps = (torch.randn(a_next.shape, generator=ref["rng"]) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+        a_next = (a_next + eps).clamp(-1, 1)
+        q_next = torch.min(*(c(next_obs, a_next)[:, 0] for c in ref["critics_t"]))
+        y = rew + cfg.discount * (1 - done) * q_next
+    loss = sum(((c(obs, act)[:, 0] - y) ** 2).mean() for c in ref["critics"])
+    ref["critic_opt"].zero_grad()
+    loss.backward()
+    ref["critic_opt"].step()
+    if step % cfg.policy_delay == 0:
+        actor_loss = -ref["critics"][0](obs, ref["actor"](obs)).mean()
+        ref["actor_opt"].zero_grad()
+        actor_loss.backward()
+        ref["actor_opt"].step()
+        pairs = [(ref["actor_t"], ref["actor"])] + list(zip(ref["critics_t"], ref["critics"]))
+        with torch.no_grad():
+            for t, s in pairs:
+                for tp, sp in zip(t.parameters(), s.parameters()):
+                    tp.mul_(1 - cfg.tau).add_(cfg.tau * sp)
+    return loss.item()
+
+
+def _snapshot(agent):
+    return {"actor": agent.actor, "actor_target": agent.actor_target,
+            **{f"critic {k}": agent.critic.member(k) for k in range(2)},
+            **{f"critic_target {k}": agent.critic_target.member(k) for k in range(2)}}
+
+
+def test_update_equals_plain_autograd_td3():
+    """The closed-form gradients, the joint critic / target pass, the flat actor optimizer and the
+    foreach soft update together compute textbook TD3, update for update."""
+    cfg = AgentConfig(tau=0.1)  # a large tau, so that target errors would show
+    agent = make_agent(cfg, 0)
+    ref = _reference_td3(agent, cfg)
+    start = {w: _params(m) for w, m in _snapshot(agent).items()}
+    rng = np.random.default_rng(12)
+    for step in range(1, 7):
+        batch = random_batch(rng)
+        info = agent.update(batch)
+        assert info["critic_loss"] == pytest.approx(_reference_update(ref, cfg, batch, step), rel=1e-4)
+    refs = {"actor": ref["actor"], "actor_target": ref["actor_t"],
+            **{f"critic {k}": ref["critics"][k] for k in range(2)},
+            **{f"critic_target {k}": ref["critics_t"][k] for k in range(2)}}
+    for what, module in _snapshot(agent).items():
+        for name, r in refs[what].state_dict().items():
+            p, p0 = module.state_dict()[name], start[what][name]
+            # Adam amplifies float-rounding differences of near-zero gradients to a few entries
+            # of size ~lr, so compare whole tensors: the error is a tiny part of the step taken
+            err, moved = (p - r).norm().item(), (r - p0).norm().item()
+            assert moved > 0 or name == "scale.scale", (what, name)
+            assert err <= 1e-2 * moved + 1e-7, (what, name, err, moved)
+
+
+def test_per_parameter_optimizer_state_of_older_checkpoints_loads():
+    """Checkpoints written before the actor's flat optimizer hold one Adam entry per parameter."""
+    from expertnav.agents.td3 import flat_adam_state
+
+    rng = np.random.default_rng(13)
+    batches = [random_batch(rng) for _ in range(6)]
+    a = make_agent(AgentConfig(), 0)
+    for bt in batches[:4]:
+        a.update(bt)
+    state = a.state_dict()
+    flat = state["actor_opt"]["state"][0]
+    sizes = [p.numel() for p in a.actor.parameters()]
+    old = {"param_groups": [{**state["actor_opt"]["param_groups"][0], "params": list(range(len(sizes)))}],
+           "state": {i: {"step": flat["step"].clone(), "exp_avg": m, "exp_avg_sq": v} for i, (m, v) in
+                     enumerate(zip(flat["exp_avg"].split(sizes), flat["exp_avg_sq"].split(sizes)))}}
+    converted = flat_adam_state(old)
+    assert torch.equal(converted["state"][0]["exp_avg_sq"], flat["exp_avg_sq"])
+    b = make_agent(AgentConfig(), 1)
+    b.load_state_dict({**state, "actor_opt": old})
+    assert [a.update(bt) for bt in batches[4:]] == [b.update(bt) for bt in batches[4:]]
+    for (n, p), (_, q) in zip(a.actor.named_parameters(), b.actor.named_parameters()):
+        assert torch.equal(p, q), n
