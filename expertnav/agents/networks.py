@@ -304,33 +304,34 @@ class CriticEnsemble(nn.Module):
             layer.store_linear(k, c.get_submodule(name))
         return c
 
-    @classmethod
+    @staticmethod
     @torch.no_grad()
-    def join(cls, *ensembles: "CriticEnsemble") -> "CriticEnsemble":
+    def join(*ensembles: "CriticEnsemble") -> "CriticEnsemble":
         """One ensemble whose members are those of ``ensembles``, in order, *sharing* their weights:
         afterwards every parameter of every given ensemble is a view of the joint weights, so the
         joint ensemble runs all of them in one batched matmul per layer (TD3: the twin critics and
         their targets, each pair on its own inputs) and stays in step with their updates."""
-        joint = cls.__new__(CriticEnsemble)
-        CriticEnsemble.__init__(joint, sum(e.n for e in ensembles), ensembles[0].scale.enabled)
-        joint.to(ensembles[0].scale.scale.device)
+        first = ensembles[0]
+        with torch.device("meta"):  # shapes only: no initialisation, no RNG draws
+            joint = CriticEnsemble(sum(e.n for e in ensembles), first.scale.enabled)
+        joint.scale = ObservationScale(first.scale.enabled).to(first.scale.scale.device)
         for name in _CRITIC_LAYERS:
-            layer: StackedLinear = getattr(joint, name.replace(".", "_"))
-            parts = [getattr(e, name.replace(".", "_")) for e in ensembles]
-            for attr in ("weight", "bias"):
-                if getattr(layer, attr) is None:
+            attr = name.replace(".", "_")
+            layer: StackedLinear = getattr(joint, attr)
+            parts: list[StackedLinear] = [getattr(e, attr) for e in ensembles]
+            for kind in ("weight", "bias"):
+                if getattr(layer, kind) is None:
                     continue
-                big = getattr(layer, attr)
-                big.copy_(torch.cat([getattr(p, attr) for p in parts]))
+                big = nn.Parameter(torch.cat([getattr(p, kind) for p in parts]), requires_grad=False)
+                setattr(layer, kind, big)
                 start = 0
                 for p in parts:
-                    param = getattr(p, attr)
-                    param.data = big[start:start + p.n]
+                    getattr(p, kind).data = big[start:start + p.n]
                     start += p.n
         return joint
 
     # -- evaluation
-    def _activations(self, obs: Tensor, act: Tensor, member: Optional[int] = None) -> "_CriticActivations":
+    def activations(self, obs: Tensor, act: Tensor, member: Optional[int] = None) -> "_CriticActivations":
         """Every layer's output (post-ReLU where the table has a ReLU), all ``(n, B, width)``.
 
         ``obs`` (B, 24) and ``act`` (B, 2) are shared by the members; (n, B, 24) and (n, B, 2)
@@ -355,14 +356,14 @@ class CriticEnsemble(nn.Module):
 
     def forward(self, obs: Tensor, act: Tensor, member: Optional[int] = None) -> Tensor:
         """Q of every member ``(n, B)`` (or of one member, ``(1, B)``)."""
-        return self._activations(obs, act, member).q.squeeze(-1)
+        return self.activations(obs, act, member).q.squeeze(-1)
 
     # -- manual gradients (no autograd graph: the TD3 update's hot path; tests compare to autograd)
     @torch.no_grad()
     def td_backward(self, obs: Tensor, act: Tensor, target: Tensor) -> tuple[Tensor, Tensor]:
         """Critic loss ``sum_k mean_B (Q_k(s, a) - y)^2`` and its gradient in every parameter's
         ``.grad`` (overwritten). ``target`` y (B,). Returns ``(loss (), Q (n, B))``."""
-        return self.td_backward_from(self._activations(obs, act), target)
+        return self.td_backward_from(self.activations(obs, act), target)
 
     @torch.no_grad()
     def td_backward_from(self, A: "_CriticActivations", target: Tensor) -> tuple[Tensor, Tensor]:
@@ -387,7 +388,7 @@ class CriticEnsemble(nn.Module):
     @torch.no_grad()
     def action_gradient(self, obs: Tensor, act: Tensor, member: int = 0) -> tuple[Tensor, Tensor]:
         """Critic ``member``'s ``Q(s, a)`` (B,) and ``dQ/da`` (B, 2); no parameter gradients."""
-        A = self._activations(obs, act, member)
+        A = self.activations(obs, act, member)
         w_out = self.out.weight[member:member + 1].transpose(1, 2)  # (1, 1, 600)
         dt = _relu_grad(w_out.expand_as(A.t), A.t, 0)
         da = torch.bmm(dt, self.linear_action.weight[member:member + 1].transpose(1, 2))

@@ -186,7 +186,6 @@ class OffPolicyAgent:
         self.noise_rng = torch.Generator(device=self.device)
         self.noise_rng.manual_seed(self.seed + 1)
         self.updates = 0
-        # (target, online) flat parameter vectors for the soft update
         # the actor and its target: each one flat vector (soft update = one lerp_); one Adam over
         # the actor's (Adam is elementwise: per-parameter Adam's arithmetic in one kernel call)
         self._actor_flat = (flatten_parameters(self.actor_target), flatten_parameters(self.actor))
@@ -245,7 +244,7 @@ class OffPolicyAgent:
                 eps = (eps * cfg.policy_noise).clamp_(-cfg.noise_clip, cfg.noise_clip)
                 a_next = (a_next + eps).clamp_(-1.0, 1.0)
             # one pass: members :n are C_k(s, a) (kept for the backward), n: are C'_k(s', a')
-            acts = self._critic_pair._activations(
+            acts = self._critic_pair.activations(
                 torch.cat([obs.expand(n, -1, -1), next_obs.expand(n, -1, -1)]),
                 torch.cat([act.expand(n, -1, -1), a_next.expand(n, -1, -1)]))
             q_next = acts.q[n:, :, 0]  # (n, B)

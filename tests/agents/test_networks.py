@@ -211,7 +211,9 @@ def test_manual_actor_gradients_equal_autograd_and_write_in_place():
 def test_joined_ensembles_share_weights_and_run_members_on_their_own_inputs():
     twin_a, (c1, c2) = _twin_and_critics(7)
     twin_b, (c3, c4) = _twin_and_critics(8)
+    rng_state = torch.get_rng_state()
     joint = CriticEnsemble.join(twin_a, twin_b)
+    assert torch.equal(torch.get_rng_state(), rng_state)  # no initialisation draws
     assert joint.n == 4
     for name, layer in _linears(joint, StackedLinear):
         a, b = getattr(twin_a, name).weight, getattr(twin_b, name).weight
@@ -220,7 +222,7 @@ def test_joined_ensembles_share_weights_and_run_members_on_their_own_inputs():
     obs, obs2 = _obs(10, seed=2), _obs(10, seed=3)
     act, act2 = torch.rand(10, 2) * 2 - 1, torch.rand(10, 2) * 2 - 1
     with torch.no_grad():
-        acts = joint._activations(torch.stack([obs, obs, obs2, obs2]), torch.stack([act, act, act2, act2]))
+        acts = joint.activations(torch.stack([obs, obs, obs2, obs2]), torch.stack([act, act, act2, act2]))
         q = acts.q[..., 0]
         for k, (c, o, a) in enumerate(((c1, obs, act), (c2, obs, act), (c3, obs2, act2), (c4, obs2, act2))):
             assert torch.allclose(q[k], c(o, a)[:, 0], atol=1e-5), k
