@@ -314,7 +314,7 @@ class CriticEnsemble(nn.Module):
         first = ensembles[0]
         with torch.device("meta"):  # shapes only: no initialisation, no RNG draws
             joint = CriticEnsemble(sum(e.n for e in ensembles), first.scale.enabled)
-        joint.scale = ObservationScale(first.scale.enabled).to(first.scale.scale.device)
+        joint.scale = first.scale  # the same module: it follows loaded state dicts
         for name in _CRITIC_LAYERS:
             attr = name.replace(".", "_")
             layer: StackedLinear = getattr(joint, attr)

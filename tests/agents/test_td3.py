@@ -314,7 +314,8 @@ def _reference_update(ref, cfg, batch, step):
     rew, done = torch.from_numpy(batch["rew"]), torch.from_numpy(batch["done"])
     with torch.no_grad():
         a_next = ref["actor_t"](next_obs)
-        eps = (torch.randn(a_next.shape, generator=ref["rng"]) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
+        eps = torch.randn(a_next.shape, generator=ref["rng"]) * cfg.policy_noise
+        eps = eps.clamp(-cfg.noise_clip, cfg.noise_clip)
         a_next = (a_next + eps).clamp(-1, 1)
         q_next = torch.min(*(c(next_obs, a_next)[:, 0] for c in ref["critics_t"]))
         y = rew + cfg.discount * (1 - done) * q_next
