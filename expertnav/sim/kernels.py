@@ -449,28 +449,36 @@ def _in_regions(px, py, regions):
 
 
 @njit
+def _region_point(u, p, n_u, regions, cdf):
+    """A uniform random point of one of ``regions`` (picked by their area ``cdf`` when there are
+    several) from the uniform numbers ``u[p:]``: ``(x, y, p after the numbers used)``, or
+    ``p = -1`` when fewer than the numbers needed are left."""
+    n_reg = regions.shape[0]
+    if p + (3 if n_reg > 1 else 2) > n_u:
+        return 0.0, 0.0, -1
+    k = 0
+    if n_reg > 1:
+        k = min(int(np.searchsorted(cdf, u[p], side="right")), n_reg - 1)
+        p += 1
+    x = regions[k, 0] + (regions[k, 2] - regions[k, 0]) * u[p]
+    y = regions[k, 1] + (regions[k, 3] - regions[k, 1]) * u[p + 1]
+    return x, y, p + 2
+
+
+@njit
 def _env_spawn(j, e, u, n_u, place_movers, sample_sg, regions, cdf,
                st_segs, st_shape, st_nshapes, st_circles, grid, gx0, gy0, gh, margin,
                m_box, m_hw, m_hh, m_R, m_rin, m_rad, m_height, m_off, m_clear, m_avoid,
                s_clear, dmin, dmax, placed, mover_pose, segs, seg_h, circles, circ_h, start_out, goal_out, parity):
     p = 0
-    n_reg = regions.shape[0]
     n_mov = m_box.shape[0]
     if place_movers:
         for i in range(n_mov):
             got = False
             for _ in range(MOVER_TRIES):
-                need = 3 if n_reg > 1 else 2
-                if p + need > n_u:
+                x, y, p = _region_point(u, p, n_u, regions, cdf)
+                if p < 0:
                     return NEED_MORE
-                k = 0
-                if n_reg > 1:
-                    k = int(np.searchsorted(cdf, u[p], side="right"))
-                    k = min(k, n_reg - 1)
-                    p += 1
-                x = regions[k, 0] + (regions[k, 2] - regions[k, 0]) * u[p]
-                y = regions[k, 1] + (regions[k, 3] - regions[k, 1]) * u[p + 1]
-                p += 2
                 if not _static_ok(x, y, m_clear[i], grid, gx0, gy0, gh, margin,
                                   st_segs, st_shape, st_nshapes, st_circles, parity):
                     continue
@@ -516,17 +524,9 @@ def _env_spawn(j, e, u, n_u, place_movers, sample_sg, regions, cdf,
     for _ in range(SG_ROUNDS):
         found = False
         for _ in range(START_TRIES):
-            need = 3 if n_reg > 1 else 2
-            if p + need > n_u:
+            sx, sy, p = _region_point(u, p, n_u, regions, cdf)
+            if p < 0:
                 return NEED_MORE
-            k = 0
-            if n_reg > 1:
-                k = int(np.searchsorted(cdf, u[p], side="right"))
-                k = min(k, n_reg - 1)
-                p += 1
-            sx = regions[k, 0] + (regions[k, 2] - regions[k, 0]) * u[p]
-            sy = regions[k, 1] + (regions[k, 3] - regions[k, 1]) * u[p + 1]
-            p += 2
             if s_clear <= 0.0 or (
                     _static_ok(sx, sy, s_clear, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes,
                                st_circles, parity)
