@@ -315,7 +315,8 @@ class TrainConfig:
             raise ValueError("steps > 0, updates_per_step >= 0 and log_every > 0 are required")
         lo, hi = self.curriculum_start
         if not 0 <= lo <= hi:
-            raise ValueError(f"curriculum_start must be [min, max] with 0 <= min <= max, got {list(self.curriculum_start)}")
+            raise ValueError("curriculum_start must be [min, max] with 0 <= min <= max, "
+                             f"got {list(self.curriculum_start)}")
 
 
 @dataclasses.dataclass
