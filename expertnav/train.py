@@ -236,18 +236,21 @@ class Trainer:
             a = self.agent.act(obs)
         return np.clip(a + self.rng.normal(0.0, self.sigma(), a.shape), -1.0, 1.0)
 
-    def _update(self) -> None:
-        info = self.agent.update(self.sampler.sample())
+    def _update(self, k: int) -> None:
+        """``k`` updates in a row (no env step between them: the buffers do not change, so the
+        batches are drawn first; the agent shares work between consecutive updates)."""
+        u0 = self.agent.updates
+        infos = self.agent.update_many([self.sampler.sample() for _ in range(k)])
         w = self.window
-        w["updates"] += 1
-        w["critic_loss"].append(info["critic_loss"])
-        if info.get("actor_loss") is not None:
-            w["actor_loss"].append(info["actor_loss"])
-        w["q_mean"].append(info["q_mean"])
-        w["q_max"].append(info["q_max"])
-        u = self.agent.updates
-        self.tb.add_scalar("q/mean", info["q_mean"], u)
-        self.tb.add_scalar("q/max", info["q_max"], u)
+        for u, info in enumerate(infos, u0 + 1):
+            w["updates"] += 1
+            w["critic_loss"].append(info["critic_loss"])
+            if info.get("actor_loss") is not None:
+                w["actor_loss"].append(info["actor_loss"])
+            w["q_mean"].append(info["q_mean"])
+            w["q_max"].append(info["q_max"])
+            self.tb.add_scalar("q/mean", info["q_mean"], u)
+            self.tb.add_scalar("q/max", info["q_max"], u)
 
     def run(self, total_steps: Optional[int] = None) -> dict:
         tc = self.cfg.train
@@ -288,9 +291,10 @@ class Trainer:
                 self.step += n
                 if self.step > tc.warmup_steps and len(self.H) >= self.cfg.buffer.h_batch:
                     self.updates_due += n * tc.updates_per_step
-                    while self.updates_due >= 1.0:
-                        self._update()
-                        self.updates_due -= 1.0
+                    k = int(self.updates_due)
+                    if k > 0:
+                        self._update(k)
+                        self.updates_due -= k
                 crossed = lambda every: every > 0 and prev // every != self.step // every  # noqa: E731
                 if crossed(tc.log_every):
                     self._log_window()

@@ -22,6 +22,9 @@ Speed (the update is the CPU training bottleneck; ``expertnav bench train`` meas
 - :class:`FastAdam` calls the fused Adam kernel directly; the actor's parameters and gradients
   live in one flat tensor each, so its Adam step and soft update are one kernel call, and the
   critics' soft update is one ``_foreach_lerp_``;
+- :meth:`OffPolicyAgent.update_many` (the trainer's call, the updates of one env step): the target
+  networks change only in the soft update, so the updates up to each actor step get their TD
+  targets from one pass of the targets over all their batches (bit for bit the same result);
 - one host sync per update for the logged stats;
 - ``torch.set_flush_denormal(True)``: denormal numbers in Adam's state otherwise halve the speed
   after a few thousand updates.
@@ -30,7 +33,7 @@ Speed (the update is the CPU training bottleneck; ``expertnav bench train`` meas
 from __future__ import annotations
 
 import copy
-from typing import Any, Mapping, Optional
+from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 import torch
@@ -232,29 +235,72 @@ class OffPolicyAgent:
         and ``q_max`` (critic 1's Q(s, a) over the batch), ``target_q_mean``, ``target_q_max``
         (the TD target y over the batch).
         """
-        obs, act, rew, next_obs, done, horizon = self._tensors(batch)
-        cfg = self.cfg
-        self.updates += 1
+        return self.update_many([batch])[0]
 
+    def update_many(self, batches: Sequence[Batch]) -> list[dict[str, Optional[float]]]:
+        """``len(batches)`` consecutive updates: bit for bit :meth:`update` on each in turn, but
+        the updates up to each actor step share the target networks (only the soft update changes
+        them), so their TD targets y come from one pass of the targets over all their batches."""
+        infos = []
+        i = 0
+        while i < len(batches):
+            g = min(len(batches) - i, self.policy_delay - self.updates % self.policy_delay)
+            group = [self._tensors(b) for b in batches[i:i + g]]
+            if g == 1:  # C_k(s, a) and C'_k(s', a') in one joint pass of the critics and targets
+                obs, act, rew, next_obs, done, horizon = group[0]
+                with torch.no_grad():
+                    acts = self._critic_pair.activations(*self._joint_inputs(obs, act, next_obs))
+                    y = self._bellman(acts.q[self.n_critics:, :, 0], rew, done, horizon)
+                infos.append(self._learn(obs, y, self.critic.td_backward_from(acts, y)))
+            else:
+                for (obs, act, *_), y in zip(group, self._targets(group)):
+                    infos.append(self._learn(obs, y, self.critic.td_backward(obs, act, y)))
+            i += g
+        return infos
+
+    @torch.no_grad()
+    def _smoothed_target_actions(self, next_obs: Tensor, sizes: Sequence[int]) -> Tensor:
+        """``a' = clip(A'(s') + clip(eps, -c, c), -1, 1)`` (B, 2) for next_obs (B, 24), the noise
+        drawn batch by batch (``sizes``), as single updates draw it; DDPG: ``A'(s')``."""
+        a_next = self.actor_target(next_obs)
+        if self.smoothing:  # target policy smoothing, in actor space
+            eps = torch.cat([torch.randn((b, ACT_DIM), generator=self.noise_rng, device=self.device)
+                             for b in sizes])
+            eps = (eps * self.cfg.policy_noise).clamp_(-self.cfg.noise_clip, self.cfg.noise_clip)
+            a_next = (a_next + eps).clamp_(-1.0, 1.0)
+        return a_next
+
+    def _joint_inputs(self, obs: Tensor, act: Tensor, next_obs: Tensor) -> tuple[Tensor, Tensor]:
+        """Per-member inputs of the joint critic pass: (s, a) for the n critics, (s', a') for the
+        n targets: ``(2n, B, 24)`` and ``(2n, B, 2)``."""
         n = self.n_critics
-        with torch.no_grad():
-            a_next = self.actor_target(next_obs)
-            if self.smoothing:  # target policy smoothing, in actor space
-                eps = torch.randn(a_next.shape, generator=self.noise_rng, device=self.device)
-                eps = (eps * cfg.policy_noise).clamp_(-cfg.noise_clip, cfg.noise_clip)
-                a_next = (a_next + eps).clamp_(-1.0, 1.0)
-            # one pass: members :n are C_k(s, a) (kept for the backward), n: are C'_k(s', a')
-            acts = self._critic_pair.activations(
-                torch.cat([obs.expand(n, -1, -1), next_obs.expand(n, -1, -1)]),
+        a_next = self._smoothed_target_actions(next_obs, [next_obs.shape[0]])
+        return (torch.cat([obs.expand(n, -1, -1), next_obs.expand(n, -1, -1)]),
                 torch.cat([act.expand(n, -1, -1), a_next.expand(n, -1, -1)]))
-            q_next = acts.q[n:, :, 0]  # (n, B)
-            q_next = q_next.amin(0) if n > 1 else q_next[0]  # clipped double Q
-            discount = cfg.discount if horizon is None else torch.pow(cfg.discount, horizon)
-            y = rew + discount * (1.0 - done) * q_next  # Bellman target (n-step: gamma^m)
 
-        # critic loss sum_k mean_B (C_k(s, a) - y)^2; gradients computed in closed form, written
-        # over the previous ones (every parameter gets one), so no zero_grad
-        critic_loss, q = self.critic.td_backward_from(acts, y)
+    @torch.no_grad()
+    def _targets(self, group: Sequence[tuple]) -> list[Tensor]:
+        """TD targets y (B,) of each batch of ``group`` (the tensors of :meth:`_tensors`), from one
+        pass of the target networks over all of their next observations."""
+        sizes = [t[3].shape[0] for t in group]
+        next_obs = torch.cat([t[3] for t in group])
+        q_next = self.critic_target(next_obs, self._smoothed_target_actions(next_obs, sizes))  # (n, G B)
+        return [self._bellman(q, rew, done, horizon) for q, (_, _, rew, _, done, horizon)
+                in zip(q_next.split(sizes, dim=1), group)]
+
+    def _bellman(self, q_next: Tensor, rew: Tensor, done: Tensor, horizon: Optional[Tensor]) -> Tensor:
+        """``y = r + gamma^m (1 - d) min_k C'_k(s', a')`` from the targets' Q (n, B)."""
+        q_min = q_next.amin(0) if q_next.shape[0] > 1 else q_next[0]  # clipped double Q
+        discount = self.cfg.discount if horizon is None else torch.pow(self.cfg.discount, horizon)
+        return rew + discount * (1.0 - done) * q_min  # Bellman target (n-step: gamma^m)
+
+    def _learn(self, obs: Tensor, y: Tensor, td: tuple[Tensor, Tensor]) -> dict[str, Optional[float]]:
+        """The rest of one update, once the critic gradients ``td`` = (loss, Q (n, B)) of
+        ``sum_k mean_B (C_k(s, a) - y)^2`` are in the parameters' ``.grad`` (closed form, written
+        over the previous ones, so no zero_grad): the critic step, then on schedule the actor step
+        and the soft update."""
+        self.updates += 1
+        critic_loss, q = td
         self.critic_opt.step()
 
         q1 = q[0]

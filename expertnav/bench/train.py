@@ -2,7 +2,9 @@
 
 Three learners do the same TD3 update (twin critics, smoothing, policy delay 2) on random data:
 
-- ``ours``: :func:`expertnav.agents.make_agent` (stacked twin critic, fused Adam, foreach soft update);
+- ``ours``: :func:`expertnav.agents.make_agent` (closed-form gradients, stacked twin critic, fused
+  Adam, flat soft update), called as the trainer calls it: ``update_many`` on the ``GROUP``
+  updates of one vector env step, which shares each pair's target pass;
 - ``naive``: the same networks written plainly (two :class:`Critic` modules, default Adam, a Python
   loop soft update, the critic not frozen in the actor step);
 - ``sb3``: Stable-Baselines3's TD3 with its defaults and ``net_arch=[800, 600]`` (an MLP over the flat
@@ -31,6 +33,7 @@ from expertnav.constants import ACT_DIM, MAX_RANGE, OBS_DIM
 
 BATCH = 42  #: h_batch + e_batch of the paper (Table 3)
 N_TRANSITIONS = 10_000  #: random transitions in each learner's buffer
+GROUP = 4  #: updates per vector env step in the shipped recipe (16 envs x 0.25 updates per env step)
 
 
 def random_transitions(n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -117,9 +120,9 @@ def _sampler(seed: int) -> MixedSampler:
 def _ours() -> Callable[[int], None]:
     agent, sampler = make_agent(AgentConfig(), seed=0), _sampler(1)
 
-    def run(k: int) -> None:
-        for _ in range(k):
-            agent.update(sampler.sample())
+    def run(k: int) -> None:  # in the groups training runs them in (Trainer: one per env step)
+        for j in range(0, k, GROUP):
+            agent.update_many([sampler.sample() for _ in range(min(GROUP, k - j))])
 
     return run
 

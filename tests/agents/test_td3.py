@@ -389,3 +389,30 @@ def test_per_parameter_optimizer_state_of_older_checkpoints_loads():
     assert [a.update(bt) for bt in batches[4:]] == [b.update(bt) for bt in batches[4:]]
     for (n, p), (_, q) in zip(a.actor.named_parameters(), b.actor.named_parameters()):
         assert torch.equal(p, q), n
+
+
+@pytest.mark.parametrize("algo", ["td3", "ddpg"])
+@pytest.mark.parametrize("first, sizes", [(0, [4, 4]), (1, [3, 1, 5]), (2, [2])])
+def test_update_many_equals_single_updates_bit_for_bit(algo, first, sizes):
+    """update_many shares the target pass of the updates up to each actor step; the result must
+    be exactly that of update() one batch at a time, from any phase of the policy delay, with
+    n-step horizons in the batches."""
+    rng = np.random.default_rng(14)
+    batches = [dict(random_batch(rng), horizon=rng.integers(1, 6, B).astype(np.float32))
+               for _ in range(first + sum(sizes))]
+    a, b = make_agent(AgentConfig(algo=algo), 0), make_agent(AgentConfig(algo=algo), 0)
+    for bt in batches[:first]:  # the same starting phase for both
+        a.update(bt)
+        b.update(bt)
+    infos_a, infos_b, i = [], [], first
+    for g in sizes:
+        infos_a += [a.update(bt) for bt in batches[i:i + g]]
+        infos_b += b.update_many(batches[i:i + g])
+        i += g
+    assert infos_a == infos_b
+    assert a.updates == b.updates == len(batches)
+    for name in ("actor", "critic", "actor_target", "critic_target"):
+        sa, sb = getattr(a, name).state_dict(), getattr(b, name).state_dict()
+        for k in sa:
+            assert torch.equal(sa[k], sb[k]), (name, k)
+    assert torch.equal(a.noise_rng.get_state(), b.noise_rng.get_state())
