@@ -48,6 +48,7 @@ def run_sb3_peer(out: str | Path, steps: int, demos: str | Path, seed: int = 0, 
     import torch
     from stable_baselines3 import TD3
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import configure
     from stable_baselines3.common.noise import NormalActionNoise
 
     from expertnav.env import ENV_ID, register_envs
@@ -67,6 +68,8 @@ def run_sb3_peer(out: str | Path, steps: int, demos: str | Path, seed: int = 0, 
     # the value of its documentation's example and of rl-baselines3-zoo)
     model = TD3("MlpPolicy", env, seed=seed, verbose=0, device="cpu", gradient_steps=gradient_steps,
                 action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)))
+    # its training stats as CSV in the run folder (SB3's default logger makes a folder in /tmp)
+    model.set_logger(configure(str(out / "sb3_logs"), ["csv"]))
     t0 = time.time()
     model.learn(total_timesteps=int(steps), callback=_tqdm_callback(int(steps)) if progress else None)
     wall = time.time() - t0

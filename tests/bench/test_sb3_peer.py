@@ -9,8 +9,13 @@ pytest.importorskip("stable_baselines3")
 from expertnav.bench.sb3_peer import run_sb3_peer  # noqa: E402
 
 
-def test_peer_trains_on_our_budget_and_writes_its_row(tmp_path):
+def test_peer_trains_on_our_budget_and_writes_its_row(tmp_path, monkeypatch):
     from expertnav.demos.collect import collect
+
+    monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))  # where SB3's default logger would write
+    (tmp_path / "tmp").mkdir()
+    import tempfile
+    monkeypatch.setattr(tempfile, "tempdir", None)  # re-read TMPDIR
 
     demos = tmp_path / "demos"
     collect(expert="scripted", world="expert_hall", n=2, seed=0, out=demos)
@@ -22,3 +27,5 @@ def test_peer_trains_on_our_budget_and_writes_its_row(tmp_path):
     saved = json.loads((tmp_path / "peer" / "result.json").read_text())
     assert saved["steps"] == 640 and saved["table5"]["episodes"] == 2
     assert (tmp_path / "peer" / "sb3_td3.zip").exists()
+    assert (tmp_path / "peer" / "sb3_logs" / "progress.csv").exists()  # its training log (CSV)
+    assert not list((tmp_path / "tmp").glob("SB3-*"))  # and no stray log folder in the temp dir
