@@ -4,7 +4,7 @@
 # below were measured (README, "Differences from the paper"): 16 envs at 0.25 updates per env
 # step, Adam 1e-4 (actor) / 3e-4 (critic), a go-to-goal warm-up, a goal-distance curriculum,
 # decaying exploration noise, 5-step TD targets.
-# About 195k updates: ~35 minutes of one 2-core laptop CPU (estimated from the timed make run).
+# About 195k updates: 34-36 minutes on a 2-core laptop CPU shared with another training (3 seeds).
 env: {world: training_arena, num_envs: 16}
 agent: {algo: td3, actor_lr: 0.0001, critic_lr: 0.0003}
 buffer: {n_step: 5}
