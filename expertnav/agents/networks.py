@@ -310,7 +310,8 @@ class CriticEnsemble(nn.Module):
         """One ensemble whose members are those of ``ensembles``, in order, *sharing* their weights:
         afterwards every parameter of every given ensemble is a view of the joint weights, so the
         joint ensemble runs all of them in one batched matmul per layer (TD3: the twin critics and
-        their targets, each pair on its own inputs) and stays in step with their updates."""
+        their targets, each pair on its own inputs) and stays in step with their updates. Call it
+        after moving the ensembles to their device (``.to()`` would replace the views)."""
         first = ensembles[0]
         with torch.device("meta"):  # shapes only: no initialisation, no RNG draws
             joint = CriticEnsemble(sum(e.n for e in ensembles), first.scale.enabled)
