@@ -87,7 +87,8 @@ class NaiveTD3:
             list(self.critic1.parameters()) + list(self.critic2.parameters()), lr=cfg.critic_lr)
         self.updates = 0
 
-    def update(self, batch: dict[str, np.ndarray]) -> None:
+    def update(self, batch: dict[str, np.ndarray]) -> torch.Tensor:
+        """One TD3 update; returns the critic loss (a tensor: no host sync in the timed loop)."""
         cfg = self.cfg
         obs, act, next_obs = (torch.as_tensor(batch[k]) for k in ("obs", "act", "next_obs"))
         rew, done = (torch.as_tensor(batch[k]).unsqueeze(1) for k in ("rew", "done"))
@@ -109,6 +110,7 @@ class NaiveTD3:
             for t, s in ((self.actor_t, self.actor), (self.critic1_t, self.critic1), (self.critic2_t, self.critic2)):
                 for tp, p in zip(t.parameters(), s.parameters()):
                     tp.data.mul_(1 - cfg.tau).add_(cfg.tau * p.data)
+        return loss.detach()
 
 
 def _sampler(seed: int) -> MixedSampler:

@@ -290,50 +290,17 @@ def test_fast_adam_matches_torch_fused_adam_bit_for_bit():
     assert ours.state[our_p[0]]["step"].item() == 6
 
 
-def _reference_td3(agent, cfg):
-    """Plain autograd TD3 (sfujim's update) over copies of the agent's networks and noise stream."""
-    from expertnav.agents.networks import Actor
+def _naive_copy(agent, cfg):
+    """The bench's plain autograd TD3 (sfujim's update) starting from the agent's weights."""
+    from expertnav.bench.train import NaiveTD3
 
-    def actor_copy(src):
-        a = Actor(cfg.scale_inputs)
-        a.load_state_dict(src.state_dict())
-        return a
-
-    ref = {"actor": actor_copy(agent.actor), "actor_t": actor_copy(agent.actor_target),
-           "critics": [agent.critic.member(k) for k in range(2)],
-           "critics_t": [agent.critic_target.member(k) for k in range(2)]}
-    ref["actor_opt"] = torch.optim.Adam(ref["actor"].parameters(), lr=cfg.actor_lr)
-    ref["critic_opt"] = torch.optim.Adam([p for c in ref["critics"] for p in c.parameters()], lr=cfg.critic_lr)
-    ref["rng"] = torch.Generator().manual_seed(0)
-    ref["rng"].set_state(agent.noise_rng.get_state())
+    ref = NaiveTD3(cfg)
+    ref.actor.load_state_dict(agent.actor.state_dict())
+    ref.actor_t.load_state_dict(agent.actor_target.state_dict())
+    for k, (c, c_t) in enumerate(((ref.critic1, ref.critic1_t), (ref.critic2, ref.critic2_t))):
+        c.load_state_dict(agent.critic.member(k).state_dict())
+        c_t.load_state_dict(agent.critic_target.member(k).state_dict())
     return ref
-
-
-def _reference_update(ref, cfg, batch, step):
-    obs, act, next_obs = (torch.from_numpy(batch[k]) for k in ("obs", "act", "next_obs"))
-    rew, done = torch.from_numpy(batch["rew"]), torch.from_numpy(batch["done"])
-    with torch.no_grad():
-        a_next = ref["actor_t"](next_obs)
-        eps = torch.randn(a_next.shape, generator=ref["rng"]) * cfg.policy_noise
-        eps = eps.clamp(-cfg.noise_clip, cfg.noise_clip)
-        a_next = (a_next + eps).clamp(-1, 1)
-        q_next = torch.min(*(c(next_obs, a_next)[:, 0] for c in ref["critics_t"]))
-        y = rew + cfg.discount * (1 - done) * q_next
-    loss = sum(((c(obs, act)[:, 0] - y) ** 2).mean() for c in ref["critics"])
-    ref["critic_opt"].zero_grad()
-    loss.backward()
-    ref["critic_opt"].step()
-    if step % cfg.policy_delay == 0:
-        actor_loss = -ref["critics"][0](obs, ref["actor"](obs)).mean()
-        ref["actor_opt"].zero_grad()
-        actor_loss.backward()
-        ref["actor_opt"].step()
-        pairs = [(ref["actor_t"], ref["actor"])] + list(zip(ref["critics_t"], ref["critics"]))
-        with torch.no_grad():
-            for t, s in pairs:
-                for tp, sp in zip(t.parameters(), s.parameters()):
-                    tp.mul_(1 - cfg.tau).add_(cfg.tau * sp)
-    return loss.item()
 
 
 def _snapshot(agent):
@@ -347,16 +314,17 @@ def test_update_equals_plain_autograd_td3():
     foreach soft update together compute textbook TD3, update for update."""
     cfg = AgentConfig(tau=0.1)  # a large tau, so that target errors would show
     agent = make_agent(cfg, 0)
-    ref = _reference_td3(agent, cfg)
     start = {w: _params(m) for w, m in _snapshot(agent).items()}
     rng = np.random.default_rng(12)
-    for step in range(1, 7):
-        batch = random_batch(rng)
-        info = agent.update(batch)
-        assert info["critic_loss"] == pytest.approx(_reference_update(ref, cfg, batch, step), rel=1e-4)
-    refs = {"actor": ref["actor"], "actor_target": ref["actor_t"],
-            **{f"critic {k}": ref["critics"][k] for k in range(2)},
-            **{f"critic_target {k}": ref["critics_t"][k] for k in range(2)}}
+    with torch.random.fork_rng(devices=[]):
+        ref = _naive_copy(agent, cfg)
+        torch.set_rng_state(agent.noise_rng.get_state())  # its smoothing noise: the agent's stream
+        for _ in range(6):
+            batch = random_batch(rng)
+            info = agent.update(batch)
+            assert info["critic_loss"] == pytest.approx(ref.update(batch).item(), rel=1e-4)
+    refs = {"actor": ref.actor, "actor_target": ref.actor_t, "critic 0": ref.critic1, "critic 1": ref.critic2,
+            "critic_target 0": ref.critic1_t, "critic_target 1": ref.critic2_t}
     for what, module in _snapshot(agent).items():
         for name, r in refs[what].state_dict().items():
             p, p0 = module.state_dict()[name], start[what][name]
