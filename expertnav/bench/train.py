@@ -3,8 +3,8 @@
 Three learners do the same TD3 update (twin critics, smoothing, policy delay 2) on random data:
 
 - ``ours``: :func:`expertnav.agents.make_agent` (closed-form gradients, stacked twin critic, fused
-  Adam, flat soft update), called as the trainer calls it: ``update_many`` on the ``GROUP``
-  updates of one vector env step, which shares each pair's target pass;
+  Adam, flat soft update), called as the trainer calls it: ``update_many`` on the updates of one
+  vector env step (:func:`updates_per_env_step`), which shares each pair's target pass;
 - ``naive``: the same networks written plainly (two :class:`Critic` modules, default Adam, a Python
   loop soft update, the critic not frozen in the actor step);
 - ``sb3``: Stable-Baselines3's TD3 with its defaults and ``net_arch=[800, 600]`` (an MLP over the flat
@@ -28,12 +28,11 @@ import torch.nn.functional as F
 from expertnav.agents import make_agent
 from expertnav.agents.networks import Actor, Critic
 from expertnav.buffers import MixedSampler, ReplayBuffer
-from expertnav.config import AgentConfig
+from expertnav.config import AgentConfig, load_config
 from expertnav.constants import ACT_DIM, MAX_RANGE, OBS_DIM
 
 BATCH = 42  #: h_batch + e_batch of the paper (Table 3)
 N_TRANSITIONS = 10_000  #: random transitions in each learner's buffer
-GROUP = 4  #: updates per vector env step in the shipped recipe (16 envs x 0.25 updates per env step)
 
 
 def random_transitions(n: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -119,12 +118,21 @@ def _sampler(seed: int) -> MixedSampler:
     return MixedSampler(h, None, h_batch=BATCH, e_batch=0, rng=seed)
 
 
-def _ours() -> Callable[[int], None]:
-    agent, sampler = make_agent(AgentConfig(), seed=0), _sampler(1)
+def updates_per_env_step() -> int:
+    """The updates the trainer runs together after each vector env step of the shipped recipe
+    (``num_envs x updates_per_step``: 16 x 0.25 = 4)."""
+    from expertnav.reproduce import CONFIG_DIR
 
-    def run(k: int) -> None:  # in the groups training runs them in (Trainer: one per env step)
-        for j in range(0, k, GROUP):
-            agent.update_many([sampler.sample() for _ in range(min(GROUP, k - j))])
+    cfg = load_config(CONFIG_DIR / "recipe.yaml")
+    return max(1, int(cfg.env.num_envs * cfg.train.updates_per_step))
+
+
+def _ours() -> Callable[[int], None]:
+    agent, sampler, group = make_agent(AgentConfig(), seed=0), _sampler(1), updates_per_env_step()
+
+    def run(k: int) -> None:  # in the groups training runs them in
+        for j in range(0, k, group):
+            agent.update_many([sampler.sample() for _ in range(min(group, k - j))])
 
     return run
 
