@@ -335,17 +335,17 @@ class OffPolicyAgent:
     # --------------------------------------------------------------------------- checkpoints
     def state_dict(self) -> dict[str, Any]:
         """A snapshot (deep copy) of networks, targets, optimizers, update counter and noise RNG."""
-        return copy.deepcopy({
+        return {
             "algo": self.algo,
-            # cloned: the parameters are views of shared (flat / joint) tensors, and a snapshot
-            # of one network must not carry the others' storage
+            # cloned, each tensor on its own: the parameters are views of shared (flat / joint)
+            # tensors, and a snapshot of one network must not carry the others' storage
             **{name: {k: v.clone() for k, v in getattr(self, name).state_dict().items()}
                for name in ("actor", "critic", "actor_target", "critic_target")},
-            "actor_opt": self.actor_opt.state_dict(),
-            "critic_opt": self.critic_opt.state_dict(),
+            # an optimizer's state_dict refers to its live state tensors
+            **copy.deepcopy({"actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict()}),
             "updates": self.updates,
-            "noise_rng": self.noise_rng.get_state(),
-        })
+            "noise_rng": self.noise_rng.get_state(),  # a new tensor
+        }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore :meth:`state_dict`; later updates match the saved agent's bit for bit."""

@@ -240,6 +240,10 @@ def test_state_dict_round_trip_is_bit_identical():
                 assert torch.equal(pa[k], pb[k]), k
     # the snapshot is a copy: training after state_dict() does not change it
     assert not torch.equal(state["actor"]["decoder.0.weight"], a.actor.state_dict()["decoder.0.weight"])
+    for opt in ("actor_opt", "critic_opt"):  # nor the optimizer state it holds
+        live = getattr(a, opt).state_dict()["state"][0]["exp_avg"]
+        assert not torch.equal(state[opt]["state"][0]["exp_avg"], live), opt
+    assert not torch.equal(state["noise_rng"], a.noise_rng.get_state())
     with pytest.raises(ValueError):
         make_agent(dataclasses.replace(cfg, algo="ddpg"), 0).load_state_dict(state)
 
