@@ -190,6 +190,9 @@ class Critic(nn.Module):
 
 
 # ------------------------------------------------------------------------------ stacked critics
+_TRANSPOSED_INPUT_GRAD = 20_000  #: in x out from which StackedLinear.backward_ takes the transposed product
+
+
 class StackedLinear(nn.Module):
     """``n`` independent Linear layers run as one batched matmul ``y_k = x_k W_k + b_k``.
 
@@ -245,7 +248,12 @@ class StackedLinear(nn.Module):
         _write_grad(self.weight, torch.bmm, x.transpose(1, 2), grad_out)
         if self.bias is not None:
             _write_grad(self.bias, torch.sum, grad_out, 1, keepdim=True)
-        return torch.bmm(grad_out, self.weight.transpose(1, 2)) if need_input_grad else None
+        if not need_input_grad:
+            return None
+        if self.in_features * self.out_features >= _TRANSPOSED_INPUT_GRAD:
+            # (W g^T)^T: MKL runs this product faster than g W^T on the stored (n, in, out) layout
+            return torch.bmm(self.weight, grad_out.transpose(1, 2).contiguous()).transpose(1, 2).contiguous()
+        return torch.bmm(grad_out, self.weight.transpose(1, 2))
 
     def extra_repr(self) -> str:
         return f"n={self.n}, in_features={self.in_features}, out_features={self.out_features}, " \

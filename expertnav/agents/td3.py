@@ -103,9 +103,12 @@ class FastAdam:
 
     The same arithmetic as ``torch.optim.Adam(fused=True).step()`` (same kernel, same arguments)
     without its per-call Python work (hooks, grouping by device), which costs about a tenth of a
-    whole TD3 update at batch 42 on a CPU. It wraps a ``torch.optim.Adam`` that owns the state, so
-    ``state_dict`` / ``load_state_dict`` are torch's. Falls back to ``torch.optim.Adam`` steps
-    (foreach) where the fused kernel is missing.
+    whole TD3 update at batch 42 on a CPU. All parameters step together, so their step counts are
+    equal: one private counter is incremented per step (not one per parameter) and passed for each
+    of them; the wrapped optimizer's per-parameter counts are written from it whenever its state is
+    read (:attr:`state`, :meth:`state_dict`). It wraps a ``torch.optim.Adam`` that owns the
+    state, so ``state_dict`` / ``load_state_dict`` are torch's. Falls back to ``torch.optim.Adam``
+    steps (foreach) where the fused kernel is missing.
     """
 
     def __init__(self, params, lr: float) -> None:
@@ -117,11 +120,19 @@ class FastAdam:
             self.opt = torch.optim.Adam(params, lr=lr, foreach=True)
             self.direct = False
         self.params = params
-        self._state: Optional[tuple[list[Tensor], list[Tensor], list[Tensor]]] = None
+        #: (step counter, its list for the kernel, exp_avgs, exp_avg_sqs) once the state exists
+        self._state: Optional[tuple[Tensor, list[Tensor], list[Tensor], list[Tensor]]] = None
+
+    def _sync_steps(self) -> None:
+        """Write the private step counter into the wrapped optimizer's per-parameter state."""
+        if self._state is not None:
+            for p in self.params:
+                self.opt.state[p]["step"].copy_(self._state[0])
 
     @property
     def state(self):
         """The wrapped optimizer's per-parameter state."""
+        self._sync_steps()
         return self.opt.state
 
     @property
@@ -137,19 +148,21 @@ class FastAdam:
             self.opt.step()  # the first step creates the state
             if self.direct:
                 st = self.opt.state
-                self._state = ([st[p]["step"] for p in self.params], [st[p]["exp_avg"] for p in self.params],
+                step = st[self.params[0]]["step"].clone()
+                self._state = (step, [step] * len(self.params), [st[p]["exp_avg"] for p in self.params],
                                [st[p]["exp_avg_sq"] for p in self.params])
             return
         g = self.opt.param_groups[0]
         beta1, beta2 = g["betas"]
-        steps, exp_avgs, exp_avg_sqs = self._state
-        torch._foreach_add_(steps, 1)
+        step, steps, exp_avgs, exp_avg_sqs = self._state
+        step.add_(1)
         torch._fused_adam_(self.params, [p.grad for p in self.params], exp_avgs, exp_avg_sqs, [], steps,
                            amsgrad=False, lr=g["lr"], beta1=beta1, beta2=beta2,
                            weight_decay=g["weight_decay"], eps=g["eps"], maximize=False,
                            grad_scale=None, found_inf=None)
 
     def state_dict(self) -> dict[str, Any]:
+        self._sync_steps()
         return self.opt.state_dict()
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:

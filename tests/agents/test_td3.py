@@ -291,7 +291,9 @@ def test_fast_adam_matches_torch_fused_adam_bit_for_bit():
             ours.load_state_dict(ours.state_dict())
         for p, q in zip(ref_p, our_p):
             assert torch.equal(p, q), step
-    assert ours.state[our_p[0]]["step"].item() == 6
+    # one private step counter; every parameter's saved step follows it
+    assert [ours.state[p]["step"].item() for p in our_p] == [6, 6]
+    assert [s["step"].item() for s in ours.state_dict()["state"].values()] == [6, 6]
 
 
 def _naive_copy(agent, cfg):
