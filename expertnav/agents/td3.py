@@ -187,6 +187,7 @@ class OffPolicyAgent:
         self.cfg = cfg
         self.seed = int(seed)
         self.device = torch.device(cfg.device)
+        self._on_cpu = self.device.type == "cpu"
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise RuntimeError("AgentConfig.device is 'cuda' but torch sees no CUDA device")
         self.policy_delay = self._policy_delay(cfg)
@@ -233,7 +234,7 @@ class OffPolicyAgent:
             v = batch[key]
             v = torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) if isinstance(v, np.ndarray) \
                 else torch.as_tensor(v, dtype=torch.float32)
-            return v.to(self.device, non_blocking=True).reshape(shape)
+            return (v if self._on_cpu else v.to(self.device, non_blocking=True)).reshape(shape)
 
         horizon = batch.get("horizon")
         if isinstance(horizon, np.ndarray) and bool((horizon == 1).all()):
@@ -275,7 +276,7 @@ class OffPolicyAgent:
     def _smoothed_target_actions(self, next_obs: Tensor, sizes: Sequence[int]) -> Tensor:
         """``a' = clip(A'(s') + clip(eps, -c, c), -1, 1)`` (B, 2) for next_obs (B, 24), the noise
         drawn batch by batch (``sizes``), as single updates draw it; DDPG: ``A'(s')``."""
-        a_next = self.actor_target(next_obs)
+        a_next = self.actor_target.activations(next_obs).a  # forward(), without the module calls
         if self.smoothing:  # target policy smoothing, in actor space
             eps = torch.cat([torch.randn((b, ACT_DIM), generator=self.noise_rng, device=self.device)
                              for b in sizes])
