@@ -25,7 +25,7 @@ Speed (the update is the CPU training bottleneck; ``expertnav bench train`` meas
 - :meth:`OffPolicyAgent.update_many` (the trainer's call, the updates of one env step): the target
   networks change only in the soft update, so the updates up to each actor step get their TD
   targets from one pass of the targets over all their batches (bit for bit the same result);
-- one host sync per update for the logged stats;
+- one host sync per :meth:`~OffPolicyAgent.update_many` for the logged stats;
 - ``torch.set_flush_denormal(True)``: denormal numbers in Adam's state otherwise halve the speed
   after a few thousand updates.
 """
@@ -145,12 +145,15 @@ class FastAdam:
 
     def step(self) -> None:
         if not self.direct or self._state is None:
-            self.opt.step()  # the first step creates the state
-            if self.direct:
-                st = self.opt.state
-                step = st[self.params[0]]["step"].clone()
-                self._state = (step, [step] * len(self.params), [st[p]["exp_avg"] for p in self.params],
-                               [st[p]["exp_avg_sq"] for p in self.params])
+            # the first step creates the state: as normal tensors even inside an inference_mode update
+            # (inference tensors could not be updated, saved and reloaded outside of one)
+            with torch.inference_mode(False):
+                self.opt.step()
+                if self.direct:
+                    st = self.opt.state
+                    step = st[self.params[0]]["step"].clone()
+                    self._state = (step, [step] * len(self.params), [st[p]["exp_avg"] for p in self.params],
+                                   [st[p]["exp_avg_sq"] for p in self.params])
             return
         g = self.opt.param_groups[0]
         beta1, beta2 = g["betas"]
@@ -212,6 +215,8 @@ class OffPolicyAgent:
         # members), so that C_k(s, a) and C'_k(s', a') run as one batched matmul per layer
         self._critic_pair = CriticEnsemble.join(self.critic, self.critic_target)
         self._critic_params = (list(self.critic_target.parameters()), list(self.critic.parameters()))
+        for p in self.critic.parameters():  # written in place by every update (normal tensors, see update_many)
+            p.grad = torch.zeros_like(p)
         self.critic_opt = FastAdam(self.critic.parameters(), cfg.critic_lr)
 
     def _policy_delay(self, cfg: AgentConfig) -> int:
@@ -255,7 +260,16 @@ class OffPolicyAgent:
         """``len(batches)`` consecutive updates: bit for bit :meth:`update` on each in turn, but
         the updates up to each actor step share the target networks (only the soft update changes
         them), so their TD targets y come from one pass of the targets over all their batches."""
-        infos = []
+        # inference_mode, not just no_grad: nothing here is differentiated, and skipping autograd's
+        # dispatch (version counters, view tracking) saves ~15% of the per-op cost, which is about a
+        # fifth of an update at batch 42 on a CPU; every tensor created here stays inside, and the
+        # state that outlives the call (weights, gradients, Adam moments) is normal tensors
+        # updated in place
+        with torch.inference_mode():
+            return self._update_many(batches)
+
+    def _update_many(self, batches: Sequence[Batch]) -> list[dict[str, Optional[float]]]:
+        pending = []
         i = 0
         while i < len(batches):
             g = min(len(batches) - i, self.policy_delay - self.updates % self.policy_delay)
@@ -265,12 +279,13 @@ class OffPolicyAgent:
                 with torch.no_grad():
                     acts = self._critic_pair.activations(*self._joint_inputs(obs, act, next_obs))
                     y = self._bellman(acts.q[self.n_critics:, :, 0], rew, done, horizon)
-                infos.append(self._learn(obs, y, self.critic.td_backward_from(acts, y)))
+                pending.append(self._learn(obs, y, self.critic.td_backward_from(acts, y)))
             else:
                 for (obs, act, *_), y in zip(group, self._targets(group)):
-                    infos.append(self._learn(obs, y, self.critic.td_backward(obs, act, y)))
+                    pending.append(self._learn(obs, y, self.critic.td_backward(obs, act, y)))
             i += g
-        return infos
+        vals = torch.stack([t for stats, _ in pending for t in stats]).view(-1, 6).tolist()  # one host sync
+        return [_info(v, actor_updated) for v, (_, actor_updated) in zip(vals, pending)]
 
     @torch.no_grad()
     def _smoothed_target_actions(self, next_obs: Tensor, sizes: Sequence[int]) -> Tensor:
@@ -308,11 +323,12 @@ class OffPolicyAgent:
         discount = self.cfg.discount if horizon is None else torch.pow(self.cfg.discount, horizon)
         return rew + discount * (1.0 - done) * q_min  # Bellman target (n-step: gamma^m)
 
-    def _learn(self, obs: Tensor, y: Tensor, td: tuple[Tensor, Tensor]) -> dict[str, Optional[float]]:
+    def _learn(self, obs: Tensor, y: Tensor, td: tuple[Tensor, Tensor]) -> tuple[list[Tensor], bool]:
         """The rest of one update, once the critic gradients ``td`` = (loss, Q (n, B)) of
         ``sum_k mean_B (C_k(s, a) - y)^2`` are in the parameters' ``.grad`` (closed form, written
         over the previous ones, so no zero_grad): the critic step, then on schedule the actor step
-        and the soft update."""
+        and the soft update. Returns the update's six stats (:func:`_info`) as 0-d tensors (the
+        host reads them once per :meth:`update_many`) and whether the actor updated."""
         self.updates += 1
         critic_loss, q = td
         self.critic_opt.step()
@@ -329,16 +345,9 @@ class OffPolicyAgent:
             self.actor_opt.step()
             self.soft_update()
             stats.append(-q_pi.mean())
-
-        vals = torch.stack(stats).tolist()  # one host sync
-        return {
-            "critic_loss": vals[0],
-            "actor_loss": vals[5] if actor_updated else None,
-            "q_mean": vals[1],
-            "q_max": vals[2],
-            "target_q_mean": vals[3],
-            "target_q_max": vals[4],
-        }
+        else:
+            stats.append(critic_loss)  # a placeholder: no actor loss
+        return stats, actor_updated
 
     @torch.no_grad()
     def soft_update(self) -> None:
@@ -373,6 +382,18 @@ class OffPolicyAgent:
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.updates = int(state["updates"])
         self.noise_rng.set_state(state["noise_rng"].cpu())
+
+
+def _info(vals: Sequence[float], actor_updated: bool) -> dict[str, Optional[float]]:
+    """One update's stats by name, from the six values of :meth:`OffPolicyAgent._learn`."""
+    return {
+        "critic_loss": vals[0],
+        "actor_loss": vals[5] if actor_updated else None,
+        "q_mean": vals[1],
+        "q_max": vals[2],
+        "target_q_mean": vals[3],
+        "target_q_max": vals[4],
+    }
 
 
 class TD3(OffPolicyAgent):

@@ -100,6 +100,26 @@ def test_update_stats_and_tfc_weights_train():
     assert info["actor_loss"] is not None and np.isfinite(info["actor_loss"])
 
 
+@pytest.mark.parametrize("algo", ["td3", "ddpg"])
+def test_state_outliving_an_update_is_normal_tensors(algo):
+    """update_many runs in inference_mode; what it leaves behind must work outside of it."""
+    agent = make_agent(AgentConfig(algo=algo), 0)
+    rng = np.random.default_rng(12)
+    agent.update_many([random_batch(rng) for _ in range(3)])
+    tensors = [t for m in (agent.actor, agent.critic, agent.actor_target, agent.critic_target)
+               for t in m.state_dict().values()]
+    tensors += [p.grad for m in (agent.actor, agent.critic) for p in m.parameters()]
+    for opt in (agent.actor_opt, agent.critic_opt):
+        tensors += [v for st in opt.state.values() for v in st.values()]
+    assert tensors and not any(t.is_inference() for t in tensors)
+    # autograd through the trained networks, and in-place use of the optimizer state, still work
+    obs = torch.from_numpy(_obs(rng, 5))
+    agent.actor(obs).sum().backward()
+    assert agent.actor.decoder[0].weight.grad.abs().sum() > 0
+    agent.load_state_dict(agent.state_dict())
+    assert np.isfinite(agent.update(random_batch(rng))["critic_loss"])
+
+
 def test_q_stats_are_critic_1_on_the_batch():
     agent = make_agent(AgentConfig(), 0)
     batch = random_batch(np.random.default_rng(2))
