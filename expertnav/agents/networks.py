@@ -103,16 +103,18 @@ class Actor(nn.Module):
     def activations(self, obs: Tensor) -> "_ActorActivations":
         """Every layer's output for ``obs`` (B, 24); ``.a`` is ``forward(obs)`` (B, 2)."""
         enc, dec = self.encoder, self.decoder
-        x = obs * self.scale.scale
+        # .forward(): the layers without the module calls, whose hook checks cost as much as a
+        # small layer's product
+        x = self.scale.forward(obs)
         xl, xi = x[:, :N_BAGS], x[:, N_BAGS:]
-        e1 = torch.relu_(_linear(enc.external[0], xl))
-        i1 = torch.relu_(_linear(enc.internal[0], xi))
-        c = torch.cat([_linear(enc.external[2], e1), _linear(enc.internal[2], i1)], -1)
-        s1 = torch.relu_(_linear(enc.state[0], c))
-        s2 = _linear(enc.state[2], s1)  # state encoding (B, 36)
-        h1 = torch.relu_(_linear(dec[0], s2))  # (B, 800)
-        h2 = torch.relu_(_linear(dec[2], h1))  # (B, 600)
-        a = torch.tanh_(_linear(dec[4], h2))  # (B, 2)
+        e1 = torch.relu_(enc.external[0].forward(xl))
+        i1 = torch.relu_(enc.internal[0].forward(xi))
+        c = torch.cat([enc.external[2].forward(e1), enc.internal[2].forward(i1)], -1)
+        s1 = torch.relu_(enc.state[0].forward(c))
+        s2 = enc.state[2].forward(s1)  # state encoding (B, 36)
+        h1 = torch.relu_(dec[0].forward(s2))  # (B, 800)
+        h2 = torch.relu_(dec[2].forward(h1))  # (B, 600)
+        a = torch.tanh_(dec[4].forward(h2))  # (B, 2)
         return _ActorActivations(xl, xi, e1, i1, c, s1, s2, h1, h2, a)
 
     @torch.no_grad()
@@ -145,11 +147,6 @@ class _ActorActivations(NamedTuple):
     h1: Tensor  #: action decoder hidden 1 (800)
     h2: Tensor  #: action decoder hidden 2 (600)
     a: Tensor  #: action (2)
-
-
-def _linear(lin: nn.Linear, x: Tensor) -> Tensor:
-    """``lin(x)`` without the module call (its hook checks cost as much as a small layer's product)."""
-    return F.linear(x, lin.weight, lin.bias)
 
 
 def _write_grad(p: Tensor, op, *args, **kwargs) -> None:
@@ -352,7 +349,7 @@ class CriticEnsemble(nn.Module):
         give each member its own."""
         m = member
         n = self.n if m is None else 1
-        x = obs * self.scale.scale  # ObservationScale, without the module call
+        x = self.scale.forward(obs)  # without the module call
         if x.dim() == 2:
             x = x.unsqueeze(0).expand(n, -1, -1)
         xl, xi = x[..., :N_BAGS], x[..., N_BAGS:]

@@ -190,7 +190,6 @@ class OffPolicyAgent:
         self.cfg = cfg
         self.seed = int(seed)
         self.device = torch.device(cfg.device)
-        self._on_cpu = self.device.type == "cpu"
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise RuntimeError("AgentConfig.device is 'cuda' but torch sees no CUDA device")
         self.policy_delay = self._policy_delay(cfg)
@@ -235,11 +234,13 @@ class OffPolicyAgent:
 
     # --------------------------------------------------------------------------- learning
     def _tensors(self, batch: Batch) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Optional[Tensor]]:
+        on_cpu = self.device.type == "cpu"  # .to() would be a no-op, at the cost of a call
+
         def t(key: str, shape: tuple[int, ...]) -> Tensor:
             v = batch[key]
             v = torch.from_numpy(np.ascontiguousarray(v, dtype=np.float32)) if isinstance(v, np.ndarray) \
                 else torch.as_tensor(v, dtype=torch.float32)
-            return (v if self._on_cpu else v.to(self.device, non_blocking=True)).reshape(shape)
+            return (v if on_cpu else v.to(self.device, non_blocking=True)).reshape(shape)
 
         horizon = batch.get("horizon")
         if isinstance(horizon, np.ndarray) and bool((horizon == 1).all()):
@@ -276,9 +277,8 @@ class OffPolicyAgent:
             group = [self._tensors(b) for b in batches[i:i + g]]
             if g == 1:  # C_k(s, a) and C'_k(s', a') in one joint pass of the critics and targets
                 obs, act, rew, next_obs, done, horizon = group[0]
-                with torch.no_grad():
-                    acts = self._critic_pair.activations(*self._joint_inputs(obs, act, next_obs))
-                    y = self._bellman(acts.q[self.n_critics:, :, 0], rew, done, horizon)
+                acts = self._critic_pair.activations(*self._joint_inputs(obs, act, next_obs))
+                y = self._bellman(acts.q[self.n_critics:, :, 0], rew, done, horizon)
                 pending.append(self._learn(obs, y, self.critic.td_backward_from(acts, y)))
             else:
                 for (obs, act, *_), y in zip(group, self._targets(group)):
