@@ -236,8 +236,16 @@ class AgentConfig:
     """Scale observations inside the network (lidar / 10, delta / 10, theta / pi)."""
     device: str = "cpu"
     """'cpu' or 'cuda'."""
+    parallel_threads: int = 2
+    """CPU threads (at most this many, at most the cores there are) for the parts of an update
+    whose result does not depend on the thread count: the Adam steps and the soft target update
+    (elementwise) and the critics' batched products over two or more members (each member's
+    product stays on one thread). The rest (the actor's products) runs on ``train.threads``.
+    1 turns it off; the results are the same bit for bit either way (a test checks it)."""
 
     def validate(self) -> None:
+        if self.parallel_threads < 1:
+            raise ValueError(f"parallel_threads must be >= 1, got {self.parallel_threads}")
         if self.algo not in ("td3", "ddpg"):
             raise ValueError(f"algo must be 'td3' or 'ddpg', got {self.algo!r}")
 

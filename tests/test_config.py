@@ -25,6 +25,9 @@ def test_errors_name_file_and_key(tmp_path):
     p.write_text("reward: {name: nope}\n")
     with pytest.raises(ConfigError, match=r"reward.*name must be one of"):
         load_config(p)
+    p.write_text("agent: {parallel_threads: 0}\n")
+    with pytest.raises(ConfigError, match="parallel_threads"):
+        load_config(p)
     p.write_text("train: {warmup_policy: teleport}\n")
     with pytest.raises(ConfigError, match="warmup_policy"):
         load_config(p)

@@ -27,13 +27,20 @@ Speed (the update is the CPU training bottleneck; ``expertnav bench train`` meas
   targets from one pass of the targets over all their batches (bit for bit the same result);
 - one host sync per :meth:`~OffPolicyAgent.update_many` for the logged stats;
 - ``torch.set_flush_denormal(True)``: denormal numbers in Adam's state otherwise halve the speed
-  after a few thousand updates.
+  after a few thousand updates;
+- ``AgentConfig.parallel_threads`` (default 2): the Adam steps and soft updates (elementwise) and
+  the critics' batched products over two or more members (each member's product on one thread)
+  run on that many threads, whose results are those of one thread bit for bit; the actor's
+  products, which a second thread would split differently, stay on ``torch.get_num_threads()``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import copy
-from typing import Any, Mapping, Optional, Sequence
+import os
+import warnings
+from typing import Any, ContextManager, Mapping, Optional, Sequence
 
 import numpy as np
 import torch
@@ -173,6 +180,63 @@ class FastAdam:
         self._state = None  # the state tensors were replaced
 
 
+class _ThreadCount:
+    """``with _ThreadCount(n):`` runs torch's CPU ops on at least ``n`` intra-op threads inside
+    (the count is restored on exit). Not reentrant: one instance per ``with``."""
+
+    __slots__ = ("n", "old")
+
+    def __init__(self, n: int) -> None:
+        self.n, self.old = n, 0
+
+    def __enter__(self) -> None:
+        self.old = torch.get_num_threads()
+        if self.n > self.old:
+            torch.set_num_threads(self.n)
+
+    def __exit__(self, *exc) -> None:
+        if self.n > self.old:
+            torch.set_num_threads(self.old)
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def workers_flush_denormals(threads: int) -> bool:
+    """Whether all of ``threads`` intra-op threads flush denormal numbers to zero as the calling
+    thread does (``torch.set_flush_denormal(True)``, called here). It is a per-thread CPU flag
+    that a thread copies when it is created: the pool threads that torch started before the flag
+    was set keep denormals, and would make an update differ from the one-thread update."""
+    if not torch.set_flush_denormal(True):
+        return True  # no flag on this CPU: every thread keeps denormals alike
+    with _ThreadCount(threads):
+        # the smallest float32 denormal, from its bits (a conversion would flush it here);
+        # one chunk per thread
+        x = torch.ones(threads * 65536, dtype=torch.int32).view(torch.float32)
+        return int(torch.count_nonzero(x * 1.5)) == 0
+
+
+def parallel_threads(cfg: AgentConfig) -> int:
+    """The thread count for the thread-count-independent parts of an update
+    (``cfg.parallel_threads``, at most the cores there are; 1 off the CPU or where the pool
+    threads would not flush denormals, see :func:`workers_flush_denormals`)."""
+    k = min(cfg.parallel_threads, _cores())
+    if k <= 1 or torch.device(cfg.device).type != "cpu":
+        return 1
+    if not workers_flush_denormals(k):
+        warnings.warn(
+            "torch's thread pool was started before torch.set_flush_denormal(True), so its threads "
+            "keep denormal numbers and would change the results: the update stays on one thread "
+            "(set AgentConfig.parallel_threads = 1 to silence this, or create the agent before other "
+            "multi-threaded torch work)", RuntimeWarning, stacklevel=3)
+        return 1
+    return k
+
+
 class OffPolicyAgent:
     """Deterministic actor-critic agent; subclasses fix the critic count, smoothing and delay.
 
@@ -193,6 +257,7 @@ class OffPolicyAgent:
         if self.device.type == "cuda" and not torch.cuda.is_available():
             raise RuntimeError("AgentConfig.device is 'cuda' but torch sees no CUDA device")
         self.policy_delay = self._policy_delay(cfg)
+        self.threads = parallel_threads(cfg)  #: for the thread-count-independent parts of an update
         with torch.random.fork_rng(devices=[]):  # same initial weights on every device
             torch.manual_seed(self.seed)
             actor = Actor(cfg.scale_inputs)
@@ -222,6 +287,13 @@ class OffPolicyAgent:
         if cfg.policy_delay < 1:
             raise ValueError(f"policy_delay must be >= 1, got {cfg.policy_delay}")
         return cfg.policy_delay
+
+    def _parallel(self, members: Optional[int] = None) -> ContextManager:
+        """``with`` context: :attr:`threads` threads for elementwise work (``members=None``) or
+        for the critics' batched products over ``members`` members (each member on one thread,
+        so at most ``members`` threads; one member stays on the current count)."""
+        n = self.threads if members is None else min(self.threads, members)
+        return _ThreadCount(n) if n > 1 else contextlib.nullcontext()
 
     # --------------------------------------------------------------------------- acting
     @torch.no_grad()
@@ -275,14 +347,21 @@ class OffPolicyAgent:
         while i < len(batches):
             g = min(len(batches) - i, self.policy_delay - self.updates % self.policy_delay)
             group = [self._tensors(b) for b in batches[i:i + g]]
+            n = self.n_critics
             if g == 1:  # C_k(s, a) and C'_k(s', a') in one joint pass of the critics and targets
                 obs, act, rew, next_obs, done, horizon = group[0]
-                acts = self._critic_pair.activations(*self._joint_inputs(obs, act, next_obs))
-                y = self._bellman(acts.q[self.n_critics:, :, 0], rew, done, horizon)
-                pending.append(self._learn(obs, y, self.critic.td_backward_from(acts, y)))
+                inputs = self._joint_inputs(obs, act, next_obs)
+                with self._parallel(2 * n):
+                    acts = self._critic_pair.activations(*inputs)
+                y = self._bellman(acts.q[n:, :, 0], rew, done, horizon)
+                with self._parallel(n):
+                    td = self.critic.td_backward_from(acts, y)
+                pending.append(self._learn(obs, y, td))
             else:
                 for (obs, act, *_), y in zip(group, self._targets(group)):
-                    pending.append(self._learn(obs, y, self.critic.td_backward(obs, act, y)))
+                    with self._parallel(n):
+                        td = self.critic.td_backward(obs, act, y)
+                    pending.append(self._learn(obs, y, td))
             i += g
         vals = torch.stack([t for stats, _ in pending for t in stats]).view(-1, 6).tolist()  # one host sync
         return [_info(v, actor_updated) for v, (_, actor_updated) in zip(vals, pending)]
@@ -313,7 +392,9 @@ class OffPolicyAgent:
         pass of the target networks over all of their next observations."""
         sizes = [t[3].shape[0] for t in group]
         next_obs = torch.cat([t[3] for t in group])
-        q_next = self.critic_target(next_obs, self._smoothed_target_actions(next_obs, sizes))  # (n, G B)
+        a_next = self._smoothed_target_actions(next_obs, sizes)
+        with self._parallel(self.n_critics):
+            q_next = self.critic_target(next_obs, a_next)  # (n, G B)
         return [self._bellman(q, rew, done, horizon) for q, (_, _, rew, _, done, horizon)
                 in zip(q_next.split(sizes, dim=1), group)]
 
@@ -331,7 +412,8 @@ class OffPolicyAgent:
         host reads them once per :meth:`update_many`) and whether the actor updated."""
         self.updates += 1
         critic_loss, q = td
-        self.critic_opt.step()
+        with self._parallel():
+            self.critic_opt.step()
 
         q1 = q[0]
         stats = [critic_loss, q1.mean(), q1.amax(), y.mean(), y.amax()]
@@ -342,8 +424,9 @@ class OffPolicyAgent:
             acts = self.actor.activations(obs)
             q_pi, dq_da = self.critic.action_gradient(obs, acts.a, member=0)
             self.actor.backward_(acts, dq_da.mul_(-1.0 / obs.shape[0]))
-            self.actor_opt.step()
-            self.soft_update()
+            with self._parallel():
+                self.actor_opt.step()
+                self.soft_update()
             stats.append(-q_pi.mean())
         else:
             stats.append(critic_loss)  # a placeholder: no actor loss

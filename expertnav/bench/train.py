@@ -13,6 +13,11 @@ Three learners do the same TD3 update (twin critics, smoothing, policy delay 2) 
 Each learner draws its batches from a pre-filled replay buffer inside the timed loop. After a
 warm-up, the learners take turns in chunks of updates, so that load from other processes on the
 machine falls on all of them alike; each is timed over the same number of updates.
+
+Where there are two cores, ``parallel`` also times ``ours`` as the trainer runs it by default:
+one learner thread plus ``AgentConfig.parallel_threads`` = 2 for the parts of the update whose
+result does not depend on the thread count (the same updates bit for bit). It is reported apart
+from the one-thread ratios.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import torch
 import torch.nn.functional as F
 
 from expertnav.agents import make_agent
+from expertnav.agents.td3 import parallel_threads
 from expertnav.agents.networks import Actor, Critic
 from expertnav.buffers import MixedSampler, ReplayBuffer
 from expertnav.config import AgentConfig, load_config
@@ -127,8 +133,9 @@ def updates_per_env_step() -> int:
     return max(1, int(cfg.env.num_envs * cfg.train.updates_per_step))
 
 
-def _ours() -> Callable[[int], None]:
-    agent, sampler, group = make_agent(AgentConfig(), seed=0), _sampler(1), updates_per_env_step()
+def _ours(parallel_threads: int = 1) -> Callable[[int], None]:
+    agent = make_agent(AgentConfig(parallel_threads=parallel_threads), seed=0)
+    sampler, group = _sampler(1), updates_per_env_step()
 
     def run(k: int) -> None:  # in the groups training runs them in
         for j in range(0, k, group):
@@ -173,7 +180,8 @@ def run_train_bench(updates: int = 400, include_sb3: bool = True, warmup: int = 
     """Updates per second at batch 42 on one thread (flush-denormal on) for ours, naive and SB3.
 
     Every learner runs ``warmup`` untimed updates, then ``updates`` timed ones in turns of ``chunk``.
-    Returns ``{"updates_per_s": {"ours", "naive", "sb3"}, "ratio_to_sb3": ours / sb3, ...}``.
+    Returns ``{"updates_per_s": {"ours", "naive", "sb3"}, "ratio_to_sb3": ours / sb3, ...}``, and
+    ``"parallel": {"threads", "updates_per_s", "ratio_to_ours"}`` (None on one core).
     """
     threads, denormal = torch.get_num_threads(), torch.set_flush_denormal(True)
     torch.set_num_threads(1)
@@ -181,6 +189,9 @@ def run_train_bench(updates: int = 400, include_sb3: bool = True, warmup: int = 
         runners = {"ours": _ours(), "naive": _naive()}
         if include_sb3:
             runners["sb3"] = _sb3()
+        par = parallel_threads(AgentConfig(parallel_threads=2))
+        if par > 1:
+            runners["parallel"] = _ours(par)
         for run in runners.values():
             run(warmup)
         elapsed = dict.fromkeys(runners, 0.0)
@@ -195,11 +206,14 @@ def run_train_bench(updates: int = 400, include_sb3: bool = True, warmup: int = 
     finally:
         torch.set_num_threads(threads)
     rates = {name: updates / t for name, t in elapsed.items()}
+    par_rate = rates.pop("parallel", None)
     out: dict = {
         "updates_per_s": {k: round(v, 2) for k, v in rates.items()},
         "ratio_to_sb3": round(rates["ours"] / rates["sb3"], 3) if "sb3" in rates else None,
         "ratio_to_naive": round(rates["ours"] / rates["naive"], 3),
         "batch": BATCH, "updates": updates, "warmup": warmup, "threads": 1,
         "flush_denormal": bool(denormal), "torch": torch.__version__,
+        "parallel": None if par_rate is None else {
+            "threads": par, "updates_per_s": round(par_rate, 2), "ratio_to_ours": round(par_rate / rates["ours"], 3)},
     }
     return out

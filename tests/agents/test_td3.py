@@ -3,13 +3,15 @@ double Q, policy delay, and bit-identical resume from ``state_dict``."""
 
 import copy
 import dataclasses
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 import torch
 
 from expertnav.agents import DDPG, TD3, make_agent
-from expertnav.agents.td3 import FastAdam
+from expertnav.agents.td3 import FastAdam, _cores
 from expertnav.config import AgentConfig
 
 B = 42
@@ -275,6 +277,54 @@ def test_batch_accepts_tensors_and_column_shapes():
     tb = {k: torch.from_numpy(v) for k, v in batch.items()}
     tb["rew"], tb["done"] = tb["rew"][:, None], tb["done"][:, None]
     assert a.update(batch) == b.update(tb)
+
+
+def _tensors(d, prefix=""):
+    """Every tensor of a nested state dict, by dotted key."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_tensors(v, f"{prefix}{k}."))
+        elif torch.is_tensor(v):
+            out[prefix + str(k)] = v
+    return out
+
+
+@pytest.mark.skipif(_cores() < 2, reason="one core")
+@pytest.mark.parametrize("algo", ["td3", "ddpg"])
+def test_parallel_threads_give_the_one_thread_updates_bit_for_bit(algo):
+    one, two = (make_agent(AgentConfig(algo=algo, parallel_threads=k), 0) for k in (1, 2))
+    assert (one.threads, two.threads) == (1, 2)
+    rng = np.random.default_rng(12)
+    for g in (1, 4, 3, 1, 2, 1):  # the joint pass (g = 1) and the shared target pass, across delays
+        batches = [random_batch(rng) for _ in range(g)]
+        assert one.update_many(batches) == two.update_many(batches)
+        assert torch.get_num_threads() == 1  # the learner's own count, restored
+    a, b = _tensors(one.state_dict()), _tensors(two.state_dict())
+    assert a.keys() == b.keys()
+    assert [k for k in a if not torch.equal(a[k], b[k])] == []
+
+
+_POOL_SCRIPT = """
+import sys, warnings, torch
+torch.set_num_threads(2)
+if sys.argv[1] == "pool_first":
+    torch.ones(1 << 20).mul_(2.0)  # starts torch's thread pool before the flush-denormal flag
+from expertnav.agents import make_agent
+from expertnav.config import AgentConfig
+with warnings.catch_warnings(record=True) as w:
+    warnings.simplefilter("always")
+    agent = make_agent(AgentConfig(), 0)
+print(agent.threads, sum(issubclass(x.category, RuntimeWarning) for x in w))
+"""
+
+
+@pytest.mark.skipif(_cores() < 2, reason="one core")
+@pytest.mark.parametrize("order, expected", [("agent_first", "2 0"), ("pool_first", "1 1")])
+def test_pool_threads_that_keep_denormals_fall_back_to_one_thread(order, expected):
+    out = subprocess.run([sys.executable, "-c", _POOL_SCRIPT, order], capture_output=True, text=True,
+                         check=True).stdout
+    assert out.split("\n")[-2] == expected
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")

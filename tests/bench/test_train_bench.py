@@ -2,6 +2,8 @@
 
 import pytest
 
+from expertnav.agents.td3 import _cores
+
 pytest.importorskip("stable_baselines3")
 
 from expertnav.bench.train import run_train_bench, updates_per_env_step  # noqa: E402
@@ -16,6 +18,12 @@ def test_bench_reports_every_learner_and_the_ratios():
     assert out["ratio_to_sb3"] == pytest.approx(rates["ours"] / rates["sb3"], rel=0.02)
     assert out["ratio_to_naive"] == pytest.approx(rates["ours"] / rates["naive"], rel=0.02)
     assert out["batch"] == 42 and out["updates"] == 6 and out["threads"] == 1
+    par = out["parallel"]  # the trainer's default: one learner thread + parallel_threads
+    if _cores() > 1:
+        assert par["threads"] == 2 and par["updates_per_s"] > 0
+        assert par["ratio_to_ours"] == pytest.approx(par["updates_per_s"] / rates["ours"], rel=0.02)
+    else:
+        assert par is None
     assert run_train_bench(updates=2, warmup=1, include_sb3=False)["ratio_to_sb3"] is None
 
 
