@@ -24,6 +24,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from expertnav.agents.threads import ThreadCount
 from expertnav.constants import ACT_DIM, MAX_RANGE, N_BAGS, OBS_DIM
 
 N_INTERNAL = OBS_DIM - N_BAGS  #: (delta, theta, v_{t-1}, w_{t-1})
@@ -100,8 +101,12 @@ class Actor(nn.Module):
 
     # -- manual gradients (no autograd graph: the TD3 actor step; tests compare to autograd)
     @torch.no_grad()
-    def activations(self, obs: Tensor) -> "_ActorActivations":
-        """Every layer's output for ``obs`` (B, 24); ``.a`` is ``forward(obs)`` (B, 2)."""
+    def activations(self, obs: Tensor, blocks: int = 1) -> "_ActorActivations":
+        """Every layer's output for ``obs`` (B, 24); ``.a`` is ``forward(obs)`` (B, 2).
+
+        ``blocks > 1``: the two big decoder layers as batched products over that many blocks of
+        output features (:func:`_blocked_linear`): the same values bit for bit, and on as many
+        threads each block runs on one thread."""
         enc, dec = self.encoder, self.decoder
         # .forward(): the layers without the module calls, whose hook checks cost as much as a
         # small layer's product
@@ -112,21 +117,26 @@ class Actor(nn.Module):
         c = torch.cat([enc.external[2].forward(e1), enc.internal[2].forward(i1)], -1)
         s1 = torch.relu_(enc.state[0].forward(c))
         s2 = enc.state[2].forward(s1)  # state encoding (B, 36)
-        h1 = torch.relu_(dec[0].forward(s2))  # (B, 800)
-        h2 = torch.relu_(dec[2].forward(h1))  # (B, 600)
+        if blocks > 1:
+            h1 = torch.relu_(_blocked_linear(dec[0], s2, blocks))  # (B, 800)
+            h2 = torch.relu_(_blocked_linear(dec[2], h1, blocks))  # (B, 600)
+        else:
+            h1 = torch.relu_(dec[0].forward(s2))
+            h2 = torch.relu_(dec[2].forward(h1))
         a = torch.tanh_(dec[4].forward(h2))  # (B, 2)
         return _ActorActivations(xl, xi, e1, i1, c, s1, s2, h1, h2, a)
 
     @torch.no_grad()
-    def backward_(self, A: "_ActorActivations", grad_a: Tensor) -> None:
+    def backward_(self, A: "_ActorActivations", grad_a: Tensor, blocks: int = 1) -> None:
         """Set every parameter's ``.grad`` (overwritten, in place where it exists) to the gradient
         of ``sum(grad_a * forward(obs))``, from the activations ``A`` of :meth:`activations` and
-        ``grad_a`` (B, 2): the backward pass autograd would run, without its graph."""
+        ``grad_a`` (B, 2): the backward pass autograd would run, without its graph. ``blocks``:
+        as in :meth:`activations`, for the big layers' weight and input gradients."""
         enc, dec = self.encoder, self.decoder
         dz = grad_a * (1.0 - A.a * A.a)  # tanh'
         dz = _relu_grad(_linear_backward(dec[4], A.h2, dz), A.h2, 0)
-        dz = _relu_grad(_linear_backward(dec[2], A.h1, dz), A.h1, 0)
-        ds2 = _linear_backward(dec[0], A.s2, dz)
+        dz = _relu_grad(_linear_backward(dec[2], A.h1, dz, blocks=blocks), A.h1, 0)
+        ds2 = _linear_backward(dec[0], A.s2, dz, blocks=blocks)
         dc = _linear_backward(enc.state[0], A.c, _relu_grad(_linear_backward(enc.state[2], A.s1, ds2), A.s1, 0))
         de1 = _relu_grad(_linear_backward(enc.external[2], A.e1, dc[:, :EXT_OUT]), A.e1, 0)
         _linear_backward(enc.external[0], A.xl, de1, need_input_grad=False)
@@ -158,14 +168,46 @@ def _write_grad(p: Tensor, op, *args, **kwargs) -> None:
         op(*args, **kwargs, out=p.grad)
 
 
-def _linear_backward(lin: nn.Linear, x: Tensor, grad_out: Tensor,
-                     need_input_grad: bool = True) -> Optional[Tensor]:
+def _linear_backward(lin: nn.Linear, x: Tensor, grad_out: Tensor, need_input_grad: bool = True,
+                     blocks: int = 1) -> Optional[Tensor]:
     """Manual backward of ``lin(x)``: set ``lin.weight.grad`` (out, in) = grad_out^T x and
-    ``lin.bias.grad`` = sum_B grad_out; return the input gradient ``grad_out W`` (B, in) or None."""
-    _write_grad(lin.weight, torch.mm, grad_out.t(), x)
+    ``lin.bias.grad`` = sum_B grad_out; return the input gradient ``grad_out W`` (B, in) or None.
+    ``blocks > 1``: both products as batched products over blocks of their output rows / columns
+    (see :func:`_blocked_linear`)."""
+    out, inn = lin.weight.shape
+    if blocks > 1:  # weight gradient by blocks of W's rows, input gradient by blocks of its columns
+        xe = x.expand(blocks, -1, -1)
+        g_rows = grad_out.t().reshape(blocks, out // blocks, -1)  # (blocks, out / blocks, B)
+        if lin.weight.grad is None:
+            lin.weight.grad = torch.empty_like(lin.weight)
+        with ThreadCount(blocks):
+            torch.bmm(g_rows, xe, out=lin.weight.grad.view(blocks, out // blocks, inn))
+    else:
+        _write_grad(lin.weight, torch.mm, grad_out.t(), x)
     if lin.bias is not None:
         _write_grad(lin.bias, torch.sum, grad_out, 0)
-    return torch.mm(grad_out, lin.weight) if need_input_grad else None
+    if not need_input_grad:
+        return None
+    if blocks > 1:
+        w_cols = lin.weight.view(out, blocks, inn // blocks).transpose(0, 1)  # (blocks, out, in / blocks)
+        with ThreadCount(blocks):
+            g_in = torch.bmm(grad_out.expand(blocks, -1, -1), w_cols)
+        return g_in.transpose(0, 1).reshape(-1, inn)
+    return torch.mm(grad_out, lin.weight)
+
+
+def _blocked_linear(lin: nn.Linear, x: Tensor, blocks: int) -> Tensor:
+    """``lin(x)`` (B, out) as one batched product over ``blocks`` blocks of output features, run
+    on ``blocks`` threads.
+
+    The same values bit for bit as ``lin(x)`` on one thread: each output is the same sum in the
+    same order whatever the blocking, and the batched product gives each block to one thread
+    (both MKL's behaviour; tested through the agent). ``out`` and ``in`` must divide by ``blocks``."""
+    out, inn = lin.weight.shape
+    w = lin.weight.view(blocks, out // blocks, inn).transpose(1, 2)  # (blocks, in, out / blocks)
+    with ThreadCount(blocks):
+        y = torch.baddbmm(lin.bias.view(blocks, 1, -1), x.expand(blocks, -1, -1), w)
+    return y.transpose(0, 1).reshape(-1, out)
 
 
 class Critic(nn.Module):

@@ -28,18 +28,17 @@ Speed (the update is the CPU training bottleneck; ``expertnav bench train`` meas
 - one host sync per :meth:`~OffPolicyAgent.update_many` for the logged stats;
 - ``torch.set_flush_denormal(True)``: denormal numbers in Adam's state otherwise halve the speed
   after a few thousand updates;
-- ``AgentConfig.parallel_threads`` (default 2): the Adam steps and soft updates (elementwise) and
-  the critics' batched products over two or more members (each member's product on one thread)
-  run on that many threads, whose results are those of one thread bit for bit; the actor's
-  products, which a second thread would split differently, stay on ``torch.get_num_threads()``.
+- ``AgentConfig.parallel_threads`` (default 2, :mod:`expertnav.agents.threads`): the Adam steps
+  and soft updates (elementwise) and the critics' batched products over two or more members
+  (each member's product on one thread) run on that many threads, and the actor's two big layers
+  as products batched over two blocks of output features on two threads; all of them give the
+  one-thread results bit for bit. The rest stays on ``torch.get_num_threads()``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import copy
-import os
-import warnings
 from typing import Any, ContextManager, Mapping, Optional, Sequence
 
 import numpy as np
@@ -47,6 +46,7 @@ import torch
 from torch import Tensor
 
 from expertnav.agents.networks import Actor, CriticEnsemble, TwinCritic
+from expertnav.agents.threads import ThreadCount, parallel_threads
 from expertnav.config import AgentConfig
 from expertnav.constants import ACT_DIM, OBS_DIM
 
@@ -180,63 +180,6 @@ class FastAdam:
         self._state = None  # the state tensors were replaced
 
 
-class _ThreadCount:
-    """``with _ThreadCount(n):`` runs torch's CPU ops on at least ``n`` intra-op threads inside
-    (the count is restored on exit). Not reentrant: one instance per ``with``."""
-
-    __slots__ = ("n", "old")
-
-    def __init__(self, n: int) -> None:
-        self.n, self.old = n, 0
-
-    def __enter__(self) -> None:
-        self.old = torch.get_num_threads()
-        if self.n > self.old:
-            torch.set_num_threads(self.n)
-
-    def __exit__(self, *exc) -> None:
-        if self.n > self.old:
-            torch.set_num_threads(self.old)
-
-
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
-def workers_flush_denormals(threads: int) -> bool:
-    """Whether all of ``threads`` intra-op threads flush denormal numbers to zero as the calling
-    thread does (``torch.set_flush_denormal(True)``, called here). It is a per-thread CPU flag
-    that a thread copies when it is created: the pool threads that torch started before the flag
-    was set keep denormals, and would make an update differ from the one-thread update."""
-    if not torch.set_flush_denormal(True):
-        return True  # no flag on this CPU: every thread keeps denormals alike
-    with _ThreadCount(threads):
-        # the smallest float32 denormal, from its bits (a conversion would flush it here);
-        # one chunk per thread
-        x = torch.ones(threads * 65536, dtype=torch.int32).view(torch.float32)
-        return int(torch.count_nonzero(x * 1.5)) == 0
-
-
-def parallel_threads(cfg: AgentConfig) -> int:
-    """The thread count for the thread-count-independent parts of an update
-    (``cfg.parallel_threads``, at most the cores there are; 1 off the CPU or where the pool
-    threads would not flush denormals, see :func:`workers_flush_denormals`)."""
-    k = min(cfg.parallel_threads, _cores())
-    if k <= 1 or torch.device(cfg.device).type != "cpu":
-        return 1
-    if not workers_flush_denormals(k):
-        warnings.warn(
-            "torch's thread pool was started before torch.set_flush_denormal(True), so its threads "
-            "keep denormal numbers and would change the results: the update stays on one thread "
-            "(set AgentConfig.parallel_threads = 1 to silence this, or create the agent before other "
-            "multi-threaded torch work)", RuntimeWarning, stacklevel=3)
-        return 1
-    return k
-
-
 class OffPolicyAgent:
     """Deterministic actor-critic agent; subclasses fix the critic count, smoothing and delay.
 
@@ -258,6 +201,7 @@ class OffPolicyAgent:
             raise RuntimeError("AgentConfig.device is 'cuda' but torch sees no CUDA device")
         self.policy_delay = self._policy_delay(cfg)
         self.threads = parallel_threads(cfg)  #: for the thread-count-independent parts of an update
+        self.actor_blocks = 2 if self.threads >= 2 else 1  #: Actor.activations / backward_ blocks
         with torch.random.fork_rng(devices=[]):  # same initial weights on every device
             torch.manual_seed(self.seed)
             actor = Actor(cfg.scale_inputs)
@@ -293,7 +237,7 @@ class OffPolicyAgent:
         for the critics' batched products over ``members`` members (each member on one thread,
         so at most ``members`` threads; one member stays on the current count)."""
         n = self.threads if members is None else min(self.threads, members)
-        return _ThreadCount(n) if n > 1 else contextlib.nullcontext()
+        return ThreadCount(n) if n > 1 else contextlib.nullcontext()
 
     # --------------------------------------------------------------------------- acting
     @torch.no_grad()
@@ -370,7 +314,7 @@ class OffPolicyAgent:
     def _smoothed_target_actions(self, next_obs: Tensor, sizes: Sequence[int]) -> Tensor:
         """``a' = clip(A'(s') + clip(eps, -c, c), -1, 1)`` (B, 2) for next_obs (B, 24), the noise
         drawn batch by batch (``sizes``), as single updates draw it; DDPG: ``A'(s')``."""
-        a_next = self.actor_target.activations(next_obs).a  # forward(), without the module calls
+        a_next = self.actor_target.activations(next_obs, self.actor_blocks).a  # forward(), no module calls
         if self.smoothing:  # target policy smoothing, in actor space
             eps = torch.cat([torch.randn((b, ACT_DIM), generator=self.noise_rng, device=self.device)
                              for b in sizes])
@@ -421,9 +365,9 @@ class OffPolicyAgent:
         if actor_updated:
             # actor loss -mean_B C_1(s, A(s)): dQ_1/da from the critic (its weights get no
             # gradient), then backpropagated through the actor, both in closed form
-            acts = self.actor.activations(obs)
+            acts = self.actor.activations(obs, self.actor_blocks)
             q_pi, dq_da = self.critic.action_gradient(obs, acts.a, member=0)
-            self.actor.backward_(acts, dq_da.mul_(-1.0 / obs.shape[0]))
+            self.actor.backward_(acts, dq_da.mul_(-1.0 / obs.shape[0]), self.actor_blocks)
             with self._parallel():
                 self.actor_opt.step()
                 self.soft_update()

@@ -31,7 +31,7 @@ import torch
 import torch.nn.functional as F
 
 from expertnav.agents import make_agent
-from expertnav.agents.td3 import parallel_threads
+from expertnav.agents.threads import parallel_threads
 from expertnav.agents.networks import Actor, Critic
 from expertnav.buffers import MixedSampler, ReplayBuffer
 from expertnav.config import AgentConfig, load_config

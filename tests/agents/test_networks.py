@@ -208,6 +208,30 @@ def test_manual_actor_gradients_equal_autograd_and_write_in_place():
         assert torch.count_nonzero(p.grad) > 0, n
 
 
+@pytest.mark.parametrize("rows", [16, 42, 84])  # acting, one batch, the target pass of two batches
+def test_blocked_actor_passes_equal_the_plain_ones_bit_for_bit(rows):
+    """Actor.activations / backward_ with blocks=2 (the two big layers as products batched over
+    two blocks of output features, each run on two threads) give the plain one-thread values
+    exactly; the agent relies on it to use a second core without changing any result."""
+    torch.manual_seed(8)
+    actor, obs, g = Actor(), _obs(rows, seed=2), torch.randn(rows, 2)
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        plain = actor.activations(obs)
+        actor.backward_(plain, g)
+        grads = {k: p.grad.clone() for k, p in actor.named_parameters()}
+        blocked = actor.activations(obs, blocks=2)
+        actor.backward_(blocked, g, blocks=2)
+        assert torch.get_num_threads() == 1  # restored after each blocked product
+    finally:
+        torch.set_num_threads(n)
+    for name, a, b in zip(plain._fields, plain, blocked):
+        assert torch.equal(a, b), name
+    for k, p in actor.named_parameters():
+        assert torch.equal(p.grad, grads[k]), k
+
+
 def test_joined_ensembles_share_weights_and_run_members_on_their_own_inputs():
     twin_a, (c1, c2) = _twin_and_critics(7)
     twin_b, (c3, c4) = _twin_and_critics(8)

@@ -11,7 +11,8 @@ import pytest
 import torch
 
 from expertnav.agents import DDPG, TD3, make_agent
-from expertnav.agents.td3 import FastAdam, _cores
+from expertnav.agents.td3 import FastAdam
+from expertnav.agents.threads import cores
 from expertnav.config import AgentConfig
 
 B = 42
@@ -290,7 +291,7 @@ def _tensors(d, prefix=""):
     return out
 
 
-@pytest.mark.skipif(_cores() < 2, reason="one core")
+@pytest.mark.skipif(cores() < 2, reason="one core")
 @pytest.mark.parametrize("algo", ["td3", "ddpg"])
 def test_parallel_threads_give_the_one_thread_updates_bit_for_bit(algo):
     one, two = (make_agent(AgentConfig(algo=algo, parallel_threads=k), 0) for k in (1, 2))
@@ -319,7 +320,7 @@ print(agent.threads, sum(issubclass(x.category, RuntimeWarning) for x in w))
 """
 
 
-@pytest.mark.skipif(_cores() < 2, reason="one core")
+@pytest.mark.skipif(cores() < 2, reason="one core")
 @pytest.mark.parametrize("order, expected", [("agent_first", "2 0"), ("pool_first", "1 1")])
 def test_pool_threads_that_keep_denormals_fall_back_to_one_thread(order, expected):
     out = subprocess.run([sys.executable, "-c", _POOL_SCRIPT, order], capture_output=True, text=True,

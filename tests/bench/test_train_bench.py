@@ -2,7 +2,7 @@
 
 import pytest
 
-from expertnav.agents.td3 import _cores
+from expertnav.agents.threads import cores
 
 pytest.importorskip("stable_baselines3")
 
@@ -19,7 +19,7 @@ def test_bench_reports_every_learner_and_the_ratios():
     assert out["ratio_to_naive"] == pytest.approx(rates["ours"] / rates["naive"], rel=0.02)
     assert out["batch"] == 42 and out["updates"] == 6 and out["threads"] == 1
     par = out["parallel"]  # the trainer's default: one learner thread + parallel_threads
-    if _cores() > 1:
+    if cores() > 1:
         assert par["threads"] == 2 and par["updates_per_s"] > 0
         assert par["ratio_to_ours"] == pytest.approx(par["updates_per_s"] / rates["ours"], rel=0.02)
     else:
