@@ -105,8 +105,8 @@ class Actor(nn.Module):
         """Every layer's output for ``obs`` (B, 24); ``.a`` is ``forward(obs)`` (B, 2).
 
         ``blocks > 1``: the two big decoder layers as batched products over that many blocks of
-        output features (:func:`_blocked_linear`): the same values bit for bit, and on as many
-        threads each block runs on one thread."""
+        output features (:func:`_blocked_linear`), each block on its own thread: the same values
+        bit for bit."""
         enc, dec = self.encoder, self.decoder
         # .forward(): the layers without the module calls, whose hook checks cost as much as a
         # small layer's product
@@ -202,7 +202,7 @@ def _blocked_linear(lin: nn.Linear, x: Tensor, blocks: int) -> Tensor:
 
     The same values bit for bit as ``lin(x)`` on one thread: each output is the same sum in the
     same order whatever the blocking, and the batched product gives each block to one thread
-    (both MKL's behaviour; tested through the agent). ``out`` and ``in`` must divide by ``blocks``."""
+    (both MKL's behaviour; tests check it). ``out`` and ``in`` must divide by ``blocks``."""
     out, inn = lin.weight.shape
     w = lin.weight.view(blocks, out // blocks, inn).transpose(1, 2)  # (blocks, in, out / blocks)
     with ThreadCount(blocks):
