@@ -239,9 +239,10 @@ class AgentConfig:
     parallel_threads: int = 2
     """CPU threads (at most this many, at most the cores there are) for the parts of an update
     whose result does not depend on the thread count: the Adam steps and the soft target update
-    (elementwise) and the critics' batched products over two or more members (each member's
-    product stays on one thread). The rest (the actor's products) runs on ``train.threads``.
-    1 turns it off; the results are the same bit for bit either way (a test checks it)."""
+    (elementwise), the critics' batched products over two or more members (each member's product
+    stays on one thread) and, from 2, the actor's two big layers as products over two blocks of
+    output features (expertnav.agents.threads). The rest runs on ``train.threads``. 1 turns it
+    off; the results are the same bit for bit either way (tests check it)."""
 
     def validate(self) -> None:
         if self.parallel_threads < 1:

@@ -39,6 +39,7 @@ class ThreadCount:
 
 
 def cores() -> int:
+    """The CPU cores this process may run on."""
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux

@@ -31,7 +31,7 @@ import torch
 import torch.nn.functional as F
 
 from expertnav.agents import make_agent
-from expertnav.agents.threads import parallel_threads
+from expertnav.agents.td3 import OffPolicyAgent
 from expertnav.agents.networks import Actor, Critic
 from expertnav.buffers import MixedSampler, ReplayBuffer
 from expertnav.config import AgentConfig, load_config
@@ -133,8 +133,7 @@ def updates_per_env_step() -> int:
     return max(1, int(cfg.env.num_envs * cfg.train.updates_per_step))
 
 
-def _ours(parallel_threads: int = 1) -> Callable[[int], None]:
-    agent = make_agent(AgentConfig(parallel_threads=parallel_threads), seed=0)
+def _ours(agent: OffPolicyAgent) -> Callable[[int], None]:
     sampler, group = _sampler(1), updates_per_env_step()
 
     def run(k: int) -> None:  # in the groups training runs them in
@@ -186,12 +185,13 @@ def run_train_bench(updates: int = 400, include_sb3: bool = True, warmup: int = 
     threads, denormal = torch.get_num_threads(), torch.set_flush_denormal(True)
     torch.set_num_threads(1)
     try:
-        runners = {"ours": _ours(), "naive": _naive()}
+        runners = {"ours": _ours(make_agent(AgentConfig(parallel_threads=1), seed=0)), "naive": _naive()}
         if include_sb3:
             runners["sb3"] = _sb3()
-        par = parallel_threads(AgentConfig(parallel_threads=2))
+        par_agent = make_agent(AgentConfig(parallel_threads=2), seed=0)  # the trainer's default
+        par = par_agent.threads
         if par > 1:
-            runners["parallel"] = _ours(par)
+            runners["parallel"] = _ours(par_agent)
         for run in runners.values():
             run(warmup)
         elapsed = dict.fromkeys(runners, 0.0)
