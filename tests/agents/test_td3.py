@@ -239,6 +239,17 @@ def test_learns_one_step_problem(algo):
     assert np.all(err < 0.12), err
 
 
+def _tensors(d, prefix=""):
+    """Every tensor of a nested state dict, by dotted key."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_tensors(v, f"{prefix}{k}."))
+        elif torch.is_tensor(v):
+            out[prefix + str(k)] = v
+    return out
+
+
 def test_state_dict_round_trip_is_bit_identical():
     cfg = AgentConfig()
     rng = np.random.default_rng(9)
@@ -253,14 +264,9 @@ def test_state_dict_round_trip_is_bit_identical():
     infos_a = [a.update(bt) for bt in batches[3:]]
     infos_b = [b.update(bt) for bt in batches[3:]]
     assert infos_a == infos_b  # includes the smoothing noise stream
-    for name in ("actor", "critic", "actor_target", "critic_target"):
-        sa, sb = getattr(a, name).state_dict(), getattr(b, name).state_dict()
-        for k in sa:
-            assert torch.equal(sa[k], sb[k]), (name, k)
-    for oa, ob in ((a.actor_opt, b.actor_opt), (a.critic_opt, b.critic_opt)):
-        for pa, pb in zip(oa.state.values(), ob.state.values()):
-            for k in pa:
-                assert torch.equal(pa[k], pb[k]), k
+    ta, tb = _tensors(a.state_dict()), _tensors(b.state_dict())  # networks, targets, Adam, noise RNG
+    assert ta.keys() == tb.keys()
+    assert [k for k in ta if not torch.equal(ta[k], tb[k])] == []
     # the snapshot is a copy: training after state_dict() does not change it
     assert not torch.equal(state["actor"]["decoder.0.weight"], a.actor.state_dict()["decoder.0.weight"])
     for opt in ("actor_opt", "critic_opt"):  # nor the optimizer state it holds
@@ -278,17 +284,6 @@ def test_batch_accepts_tensors_and_column_shapes():
     tb = {k: torch.from_numpy(v) for k, v in batch.items()}
     tb["rew"], tb["done"] = tb["rew"][:, None], tb["done"][:, None]
     assert a.update(batch) == b.update(tb)
-
-
-def _tensors(d, prefix=""):
-    """Every tensor of a nested state dict, by dotted key."""
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_tensors(v, f"{prefix}{k}."))
-        elif torch.is_tensor(v):
-            out[prefix + str(k)] = v
-    return out
 
 
 @pytest.mark.skipif(cores() < 2, reason="one core")
