@@ -294,9 +294,12 @@ class StackedLinear(nn.Module):
             _write_grad(self.bias, torch.sum, grad_out, 1, keepdim=True)
         if not need_input_grad:
             return None
+        if self.out_features == 1:
+            # a product over one term is one rounded multiply: the same values, without a BLAS call
+            return grad_out * self.weight.transpose(1, 2)
         if self.in_features * self.out_features >= _TRANSPOSED_INPUT_GRAD:
             # (W g^T)^T: MKL runs this product faster than g W^T on the stored (n, in, out) layout
-            return torch.bmm(self.weight, grad_out.transpose(1, 2).contiguous()).transpose(1, 2).contiguous()
+            return torch.bmm(self.weight, grad_out.transpose(1, 2)).transpose(1, 2).contiguous()
         return torch.bmm(grad_out, self.weight.transpose(1, 2))
 
     def extra_repr(self) -> str:

@@ -25,6 +25,9 @@ Speed (the update is the CPU training bottleneck; ``expertnav bench train`` meas
 - :meth:`OffPolicyAgent.update_many` (the trainer's call, the updates of one env step): the target
   networks change only in the soft update, so the updates up to each actor step get their TD
   targets from one pass of the targets over all their batches (bit for bit the same result);
+- on actor steps, the critics' soft update runs right after their Adam step, while their new
+  weights are still in cache (the actor step reads the critics, never their targets, so the result
+  is the same);
 - one host sync per :meth:`~OffPolicyAgent.update_many` for the logged stats;
 - ``torch.set_flush_denormal(True)``: denormal numbers in Adam's state otherwise halve the speed
   after a few thousand updates;
@@ -356,12 +359,14 @@ class OffPolicyAgent:
         host reads them once per :meth:`update_many`) and whether the actor updated."""
         self.updates += 1
         critic_loss, q = td
+        actor_updated = self.updates % self.policy_delay == 0
         with self._parallel():
             self.critic_opt.step()
+            if actor_updated:  # the critics' soft update now, while their new weights are in cache:
+                self._soft_update_critics()  # the actor step reads the critics and never their targets
 
         q1 = q[0]
         stats = [critic_loss, q1.mean(), q1.amax(), y.mean(), y.amax()]
-        actor_updated = self.updates % self.policy_delay == 0
         if actor_updated:
             # actor loss -mean_B C_1(s, A(s)): dQ_1/da from the critic (its weights get no
             # gradient), then backpropagated through the actor, both in closed form
@@ -370,7 +375,7 @@ class OffPolicyAgent:
             self.actor.backward_(acts, dq_da.mul_(-1.0 / obs.shape[0]), self.actor_blocks)
             with self._parallel():
                 self.actor_opt.step()
-                self.soft_update()
+                self._soft_update_actor()
             stats.append(-q_pi.mean())
         else:
             stats.append(critic_loss)  # a placeholder: no actor loss
@@ -379,7 +384,13 @@ class OffPolicyAgent:
     @torch.no_grad()
     def soft_update(self) -> None:
         """theta' <- theta' + tau (theta - theta') for both targets (Polyak averaging)."""
+        self._soft_update_actor()
+        self._soft_update_critics()
+
+    def _soft_update_actor(self) -> None:
         self._actor_flat[0].lerp_(self._actor_flat[1], self.cfg.tau)
+
+    def _soft_update_critics(self) -> None:
         torch._foreach_lerp_(*self._critic_params, self.cfg.tau)
 
     # --------------------------------------------------------------------------- checkpoints
