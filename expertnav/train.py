@@ -195,7 +195,9 @@ class Trainer:
         path = self.out / "checkpoints" / "state.pt"
         if not path.exists():
             return False
-        st = torch.load(path, map_location=self.agent.device, weights_only=False)
+        # onto the CPU: torch.set_rng_state takes a CPU tensor, and the agent's and optimizers'
+        # load_state_dict copy their tensors onto the agent's device
+        st = torch.load(path, map_location="cpu", weights_only=False)
         if st["config"] != to_dict(self.cfg):
             raise ConfigError(f"{self.out}: --resume with a configuration that differs from the run's "
                               f"checkpoint; start a new RUN_DIR or use the same config")

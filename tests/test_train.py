@@ -46,10 +46,14 @@ def test_run_folder_contents(tmp_path):
         train(_cfg(tmp_path), out, progress=False)
 
 
-@pytest.mark.parametrize("n_step", [1, 3])
-def test_resume_equals_uninterrupted(tmp_path, n_step):
+_CUDA = pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+
+
+@pytest.mark.parametrize("n_step, device", [(1, "cpu"), (3, "cpu"), pytest.param(3, "cuda", marks=_CUDA)])
+def test_resume_equals_uninterrupted(tmp_path, n_step, device):
     cfg = _cfg(tmp_path)
     cfg.buffer.n_step = n_step
+    cfg.agent.device = device
     full = Trainer(cfg, tmp_path / "full", progress=False)
     full.run()
     part = Trainer(cfg, tmp_path / "part", progress=False)
