@@ -261,3 +261,17 @@ def test_joined_ensembles_share_weights_and_run_members_on_their_own_inputs():
     assert torch.equal(loss_joint, loss) and torch.equal(q_joint, q_own)
     for n, p in twin_a.named_parameters():
         assert torch.equal(p.grad, grads[n]), n
+
+
+@pytest.mark.parametrize("n, inn, out", [(1, 600, 1), (2, 600, 1), (4, 600, 1), (2, 36, 800), (1, 800, 600),
+                                         (2, 800, 600), (2, 20, 20)])
+def test_stacked_input_gradient_is_the_plain_product_bit_for_bit(n, inn, out):
+    # backward_ takes other routes to g W^T (one multiply for a single output, (W g^T)^T for the
+    # big layers); each must give the plain batched product's values exactly
+    torch.manual_seed(n * inn + out)
+    layer = StackedLinear(n, inn, out)
+    x, g = torch.randn(n, 42, inn), torch.randn(n, 42, out)
+    got = layer.backward_(x, g)
+    assert got.shape == (n, 42, inn) and got.is_contiguous()
+    assert torch.equal(got, torch.bmm(g, layer.weight.detach().transpose(1, 2)))
+    assert torch.equal(layer.weight.grad, torch.bmm(x.transpose(1, 2), g))
