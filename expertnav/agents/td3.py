@@ -362,8 +362,8 @@ class OffPolicyAgent:
         actor_updated = self.updates % self.policy_delay == 0
         with self._parallel():
             self.critic_opt.step()
-            if actor_updated:  # the critics' soft update now, while their new weights are in cache:
-                self._soft_update_critics()  # the actor step reads the critics and never their targets
+            if actor_updated:  # now, while the critics' new weights are in cache (module docstring)
+                self._soft_update_critics()
 
         q1 = q[0]
         stats = [critic_loss, q1.mean(), q1.amax(), y.mean(), y.amax()]
