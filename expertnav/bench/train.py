@@ -10,6 +10,11 @@ Three learners do the same TD3 update (twin critics, smoothing, policy delay 2) 
 - ``sb3``: Stable-Baselines3's TD3 with its defaults and ``net_arch=[800, 600]`` (an MLP over the flat
   observation, not the paper's encoders), trained by its own ``.train()`` on a pre-filled buffer.
 
+Supplementary, reported apart from the three (``sb3_same_networks``): SB3's TD3 again, its training
+loop, optimizers and buffer unchanged, with the paper's :class:`Actor` and :class:`Critic` in place
+of its MLPs (:func:`paper_network_policy`): SB3 running the very networks ours runs. It is timed
+after the others, taking turns with ours alone, so the three's turns stay as they were.
+
 Each learner draws its batches from a pre-filled replay buffer inside the timed loop. After a
 warm-up, the learners take turns in chunks of updates, so that load from other processes on the
 machine falls on all of them alike; each is timed over the same number of updates.
@@ -29,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn.functional as F
+from torch import nn
 
 from expertnav.agents import make_agent
 from expertnav.agents.td3 import OffPolicyAgent
@@ -118,6 +124,41 @@ class NaiveTD3:
         return loss.detach()
 
 
+class _PaperQNetwork(nn.Module):
+    """A paper :class:`Critic` behind SB3's q-network interface: one ``(B, 24 + 2)`` input, the
+    observation and the action concatenated, -> Q ``(B, 1)``."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.critic = Critic()
+
+    def forward(self, obs_act: torch.Tensor) -> torch.Tensor:
+        return self.critic(obs_act[:, :OBS_DIM], obs_act[:, OBS_DIM:])
+
+
+def paper_network_policy():
+    """An SB3 ``TD3Policy`` whose actor and twin critics (and their targets) are the paper's
+    networks of Tables 1-2 (:class:`Actor`, :class:`Critic`) instead of SB3's MLPs; everything else
+    is SB3's. Its observations must be the flat ``(B, 24)`` of the task (SB3's ``FlattenExtractor``)."""
+    from stable_baselines3.td3.policies import TD3Policy
+
+    class PaperNetworkTD3Policy(TD3Policy):
+        def make_actor(self, features_extractor=None):
+            actor = super().make_actor(features_extractor)
+            actor.mu = Actor()  # SB3's Actor.forward is mu(flattened obs)
+            return actor
+
+        def make_critic(self, features_extractor=None):
+            critic = super().make_critic(features_extractor)
+            for k in range(critic.n_critics):  # SB3 registers q-network k as module qf{k}
+                q = _PaperQNetwork()
+                setattr(critic, f"qf{k}", q)
+                critic.q_networks[k] = q
+            return critic
+
+    return PaperNetworkTD3Policy
+
+
 def _sampler(seed: int) -> MixedSampler:
     h = ReplayBuffer(N_TRANSITIONS)
     h.add(**random_transitions(N_TRANSITIONS, np.random.default_rng(seed)))
@@ -153,12 +194,20 @@ def _naive() -> Callable[[int], None]:
     return run
 
 
-def _sb3() -> Callable[[int], None]:
+def sb3_model(same_networks: bool = False):
+    """SB3's TD3 with its defaults at batch 42 on :class:`DummyNavEnv`: ``net_arch=[800, 600]``
+    MLPs, or with ``same_networks`` the paper's networks (:func:`paper_network_policy`)."""
     from stable_baselines3 import TD3
+
+    policy = paper_network_policy() if same_networks else "MlpPolicy"
+    return TD3(policy, DummyNavEnv(), policy_kwargs={"net_arch": [800, 600]}, batch_size=BATCH,
+               learning_starts=0, buffer_size=N_TRANSITIONS, device="cpu", seed=0)
+
+
+def _sb3(same_networks: bool = False) -> Callable[[int], None]:
     from stable_baselines3.common.logger import Logger
 
-    model = TD3("MlpPolicy", DummyNavEnv(), policy_kwargs={"net_arch": [800, 600]}, batch_size=BATCH,
-                learning_starts=0, buffer_size=N_TRANSITIONS, device="cpu", seed=0)
+    model = sb3_model(same_networks)
     model.set_logger(Logger(folder=None, output_formats=[]))
     rb, tr = model.replay_buffer, random_transitions(N_TRANSITIONS, np.random.default_rng(1))
     rb.observations[:, 0] = tr["obs"]
@@ -174,38 +223,48 @@ def _sb3() -> Callable[[int], None]:
     return run
 
 
+def _take_turns(runners: dict[str, Callable[[int], None]], updates: int, chunk: int) -> dict[str, float]:
+    """Run every learner for ``updates`` updates, in turns of ``chunk``; their updates per second."""
+    elapsed = dict.fromkeys(runners, 0.0)
+    done = 0
+    while done < updates:
+        k = min(chunk, updates - done)
+        for name, run in runners.items():
+            t0 = time.perf_counter()
+            run(k)
+            elapsed[name] += time.perf_counter() - t0
+        done += k
+    return {name: updates / t for name, t in elapsed.items()}
+
+
 def run_train_bench(updates: int = 400, include_sb3: bool = True, warmup: int = 50,
                     chunk: int = 10) -> dict:
     """Updates per second at batch 42 on one thread (flush-denormal on) for ours, naive and SB3.
 
     Every learner runs ``warmup`` untimed updates, then ``updates`` timed ones in turns of ``chunk``.
-    Returns ``{"updates_per_s": {"ours", "naive", "sb3"}, "ratio_to_sb3": ours / sb3, ...}``, and
-    ``"parallel": {"threads", "updates_per_s", "ratio_to_ours"}`` (None on one core).
+    Returns ``{"updates_per_s": {"ours", "naive", "sb3"}, "ratio_to_sb3": ours / sb3, ...}``,
+    ``"parallel": {"threads", "updates_per_s", "ratio_to_ours"}`` (None on one core), and
+    ``"sb3_same_networks": {"updates_per_s", "ours_updates_per_s", "ratio_of_ours"}`` (None without
+    SB3): timed after the others, in turns with ours alone, so that it leaves their turns as they were.
     """
     threads, denormal = torch.get_num_threads(), torch.set_flush_denormal(True)
     torch.set_num_threads(1)
     try:
-        runners = {"ours": _ours(make_agent(AgentConfig(parallel_threads=1), seed=0)), "naive": _naive()}
+        ours = _ours(make_agent(AgentConfig(parallel_threads=1), seed=0))
+        runners = {"ours": ours, "naive": _naive()}
         if include_sb3:
             runners["sb3"] = _sb3()
         par_agent = make_agent(AgentConfig(parallel_threads=2), seed=0)  # the trainer's default
         par = par_agent.threads
         if par > 1:
             runners["parallel"] = _ours(par_agent)
-        for run in runners.values():
+        same = {"ours": ours, "sb3_same_networks": _sb3(same_networks=True)} if include_sb3 else {}
+        for run in {**runners, **same}.values():  # ours once
             run(warmup)
-        elapsed = dict.fromkeys(runners, 0.0)
-        done = 0
-        while done < updates:
-            k = min(chunk, updates - done)
-            for name, run in runners.items():
-                t0 = time.perf_counter()
-                run(k)
-                elapsed[name] += time.perf_counter() - t0
-            done += k
+        rates = _take_turns(runners, updates, chunk)
+        same_rates = _take_turns(same, updates, chunk) if same else None
     finally:
         torch.set_num_threads(threads)
-    rates = {name: updates / t for name, t in elapsed.items()}
     par_rate = rates.pop("parallel", None)
     out: dict = {
         "updates_per_s": {k: round(v, 2) for k, v in rates.items()},
@@ -215,5 +274,9 @@ def run_train_bench(updates: int = 400, include_sb3: bool = True, warmup: int = 
         "flush_denormal": bool(denormal), "torch": torch.__version__,
         "parallel": None if par_rate is None else {
             "threads": par, "updates_per_s": round(par_rate, 2), "ratio_to_ours": round(par_rate / rates["ours"], 3)},
+        "sb3_same_networks": None if same_rates is None else {
+            "updates_per_s": round(same_rates["sb3_same_networks"], 2),
+            "ours_updates_per_s": round(same_rates["ours"], 2),
+            "ratio_of_ours": round(same_rates["ours"] / same_rates["sb3_same_networks"], 3)},
     }
     return out

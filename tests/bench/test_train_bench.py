@@ -1,13 +1,18 @@
 """`expertnav bench train`: one JSON object with the three learners' update rates (no speed asserted)."""
 
+import numpy as np
 import pytest
+import torch
 
 from expertnav.agents.threads import cores
 
 pytest.importorskip("stable_baselines3")
 
-from expertnav.bench.train import run_train_bench, updates_per_env_step  # noqa: E402
+from expertnav.agents.networks import Actor, Critic  # noqa: E402
+from expertnav.bench.train import (  # noqa: E402
+    BATCH, random_transitions, run_train_bench, sb3_model, updates_per_env_step)
 from expertnav.config import load_config  # noqa: E402
+from expertnav.constants import OBS_DIM  # noqa: E402
 from expertnav.reproduce import CONFIG_DIR  # noqa: E402
 
 
@@ -24,7 +29,51 @@ def test_bench_reports_every_learner_and_the_ratios():
         assert par["ratio_to_ours"] == pytest.approx(par["updates_per_s"] / rates["ours"], rel=0.02)
     else:
         assert par is None
-    assert run_train_bench(updates=2, warmup=1, include_sb3=False)["ratio_to_sb3"] is None
+    same = out["sb3_same_networks"]  # supplementary: SB3 running the paper's networks
+    assert same["updates_per_s"] > 0
+    assert same["ours_updates_per_s"] > 0  # ours again, in turns with it alone
+    assert same["ratio_of_ours"] == pytest.approx(same["ours_updates_per_s"] / same["updates_per_s"], rel=0.02)
+    bare = run_train_bench(updates=2, warmup=1, include_sb3=False)
+    assert bare["ratio_to_sb3"] is None and bare["sb3_same_networks"] is None
+
+
+def _shapes(module: torch.nn.Module) -> list:
+    return [(k, tuple(v.shape)) for k, v in module.state_dict().items()]
+
+
+def test_sb3_same_networks_runs_the_paper_networks():
+    model = sb3_model(same_networks=True)
+    pol = model.policy
+    for actor in (pol.actor, pol.actor_target):
+        assert _shapes(actor.mu) == _shapes(Actor())
+    for critic in (pol.critic, pol.critic_target):
+        assert len(critic.q_networks) == 2
+        assert all(_shapes(q.critic) == _shapes(Critic()) for q in critic.q_networks)
+    # SB3 optimizes exactly the paper networks' parameters (none of its replaced MLPs)
+    assert {id(p) for p in model.critic.optimizer.param_groups[0]["params"]} == \
+        {id(p) for q in pol.critic.q_networks for p in q.critic.parameters()}
+    assert {id(p) for p in model.actor.optimizer.param_groups[0]["params"]} == \
+        {id(p) for p in pol.actor.mu.parameters()}
+    # its concatenated (obs, action) input reaches each critic split as the critic expects
+    obs, act = torch.rand(5, OBS_DIM) * 5, torch.rand(5, 2) * 2 - 1
+    with torch.no_grad():
+        for q, q_net in zip(pol.critic(obs, act), pol.critic.q_networks):
+            assert torch.equal(q, q_net.critic(obs, act))
+        assert not torch.equal(*pol.critic(obs, act))  # two independently initialised critics
+
+    # SB3's own training steps move the paper networks' weights (the actor on its delayed step)
+    tr = random_transitions(200, np.random.default_rng(0))
+    rb = model.replay_buffer
+    rb.observations[:200, 0], rb.next_observations[:200, 0] = tr["obs"], tr["next_obs"]
+    rb.actions[:200, 0], rb.rewards[:200, 0], rb.dones[:200, 0] = tr["act"], tr["rew"], tr["done"]
+    rb.pos = 200
+    from stable_baselines3.common.logger import Logger
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    before = {k: v.clone() for k, v in pol.state_dict().items()}
+    model.train(gradient_steps=2, batch_size=BATCH)
+    after = pol.state_dict()
+    changed = {k for k in before if not torch.equal(before[k], after[k])}
+    assert "actor.mu.decoder.2.weight" in changed and "critic.qf1.critic.linear_state.weight" in changed
 
 
 def test_ours_runs_in_the_trainers_groups():
