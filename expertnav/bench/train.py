@@ -194,28 +194,29 @@ def _naive() -> Callable[[int], None]:
     return run
 
 
-def sb3_model(same_networks: bool = False):
-    """SB3's TD3 with its defaults at batch 42 on :class:`DummyNavEnv`: ``net_arch=[800, 600]``
+def sb3_model(same_networks: bool = False, transitions: int = N_TRANSITIONS):
+    """SB3's TD3 with its defaults at batch 42 on :class:`DummyNavEnv`, its logger silent and its
+    replay buffer holding ``transitions`` of :func:`random_transitions`: ``net_arch=[800, 600]``
     MLPs, or with ``same_networks`` the paper's networks (:func:`paper_network_policy`)."""
     from stable_baselines3 import TD3
+    from stable_baselines3.common.logger import Logger
 
     policy = paper_network_policy() if same_networks else "MlpPolicy"
-    return TD3(policy, DummyNavEnv(), policy_kwargs={"net_arch": [800, 600]}, batch_size=BATCH,
-               learning_starts=0, buffer_size=N_TRANSITIONS, device="cpu", seed=0)
+    model = TD3(policy, DummyNavEnv(), policy_kwargs={"net_arch": [800, 600]}, batch_size=BATCH,
+                learning_starts=0, buffer_size=N_TRANSITIONS, device="cpu", seed=0)
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    rb, tr = model.replay_buffer, random_transitions(transitions, np.random.default_rng(1))
+    rb.observations[:transitions, 0] = tr["obs"]
+    rb.next_observations[:transitions, 0] = tr["next_obs"]
+    rb.actions[:transitions, 0] = tr["act"]
+    rb.rewards[:transitions, 0] = tr["rew"]
+    rb.dones[:transitions, 0] = tr["done"]
+    rb.pos, rb.full = transitions % N_TRANSITIONS, transitions == N_TRANSITIONS
+    return model
 
 
 def _sb3(same_networks: bool = False) -> Callable[[int], None]:
-    from stable_baselines3.common.logger import Logger
-
     model = sb3_model(same_networks)
-    model.set_logger(Logger(folder=None, output_formats=[]))
-    rb, tr = model.replay_buffer, random_transitions(N_TRANSITIONS, np.random.default_rng(1))
-    rb.observations[:, 0] = tr["obs"]
-    rb.next_observations[:, 0] = tr["next_obs"]
-    rb.actions[:, 0] = tr["act"]
-    rb.rewards[:, 0] = tr["rew"]
-    rb.dones[:, 0] = tr["done"]
-    rb.pos, rb.full = 0, True
 
     def run(k: int) -> None:
         model.train(gradient_steps=k, batch_size=BATCH)

@@ -1,6 +1,5 @@
 """`expertnav bench train`: one JSON object with the three learners' update rates (no speed asserted)."""
 
-import numpy as np
 import pytest
 import torch
 
@@ -10,7 +9,7 @@ pytest.importorskip("stable_baselines3")
 
 from expertnav.agents.networks import Actor, Critic  # noqa: E402
 from expertnav.bench.train import (  # noqa: E402
-    BATCH, random_transitions, run_train_bench, sb3_model, updates_per_env_step)
+    BATCH, run_train_bench, sb3_model, updates_per_env_step)
 from expertnav.config import load_config  # noqa: E402
 from expertnav.constants import OBS_DIM  # noqa: E402
 from expertnav.reproduce import CONFIG_DIR  # noqa: E402
@@ -42,7 +41,7 @@ def _shapes(module: torch.nn.Module) -> list:
 
 
 def test_sb3_same_networks_runs_the_paper_networks():
-    model = sb3_model(same_networks=True)
+    model = sb3_model(same_networks=True, transitions=200)
     pol = model.policy
     for actor in (pol.actor, pol.actor_target):
         assert _shapes(actor.mu) == _shapes(Actor())
@@ -61,14 +60,9 @@ def test_sb3_same_networks_runs_the_paper_networks():
             assert torch.equal(q, q_net.critic(obs, act))
         assert not torch.equal(*pol.critic(obs, act))  # two independently initialised critics
 
-    # SB3's own training steps move the paper networks' weights (the actor on its delayed step)
-    tr = random_transitions(200, np.random.default_rng(0))
-    rb = model.replay_buffer
-    rb.observations[:200, 0], rb.next_observations[:200, 0] = tr["obs"], tr["next_obs"]
-    rb.actions[:200, 0], rb.rewards[:200, 0], rb.dones[:200, 0] = tr["act"], tr["rew"], tr["done"]
-    rb.pos = 200
-    from stable_baselines3.common.logger import Logger
-    model.set_logger(Logger(folder=None, output_formats=[]))
+    # SB3's own training steps (on its 200 random transitions) move the paper networks' weights
+    # (the actor on its delayed step)
+    assert model.replay_buffer.size() == 200
     before = {k: v.clone() for k, v in pol.state_dict().items()}
     model.train(gradient_steps=2, batch_size=BATCH)
     after = pol.state_dict()
