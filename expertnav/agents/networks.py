@@ -234,7 +234,15 @@ class Critic(nn.Module):
 
 
 # ------------------------------------------------------------------------------ stacked critics
-_TRANSPOSED_INPUT_GRAD = 20_000  #: in x out from which StackedLinear.backward_ takes the transposed product
+def _transposed_input_grad_from() -> float:
+    """``in x out`` from which :meth:`StackedLinear.backward_` takes the input gradient as the
+    transposed product ``(W g^T)^T``: 20 000 (the 36 -> 800 and 800 -> 600 layers) where torch runs
+    AVX-512 kernels (MKL ran it faster on the 2.0 GHz Xeon of sessions 4-8), never elsewhere (1.5x
+    slower than ``g W^T`` on an AMD EPYC with AVX2, session 9). Both give the same bits (tested)."""
+    return 20_000 if torch.backends.cpu.get_cpu_capability().startswith("AVX512") else math.inf
+
+
+_TRANSPOSED_INPUT_GRAD = _transposed_input_grad_from()
 
 
 class StackedLinear(nn.Module):

@@ -6,6 +6,7 @@ import pytest
 import torch
 from torch import nn
 
+from expertnav.agents import networks
 from expertnav.agents.networks import Actor, Critic, CriticEnsemble, StackedLinear, TwinCritic
 
 # (in, out) of every Linear, in order, as Tables 1 and 2 list them.
@@ -263,11 +264,13 @@ def test_joined_ensembles_share_weights_and_run_members_on_their_own_inputs():
         assert torch.equal(p.grad, grads[n]), n
 
 
+@pytest.mark.parametrize("transposed_from", [20_000, math.inf])
 @pytest.mark.parametrize("n, inn, out", [(1, 600, 1), (2, 600, 1), (4, 600, 1), (2, 36, 800), (1, 800, 600),
                                          (2, 800, 600), (2, 20, 20)])
-def test_stacked_input_gradient_is_the_plain_product_bit_for_bit(n, inn, out):
+def test_stacked_input_gradient_is_the_plain_product_bit_for_bit(n, inn, out, transposed_from, monkeypatch):
     # backward_ takes other routes to g W^T (one multiply for a single output, (W g^T)^T for the
-    # big layers); each must give the plain batched product's values exactly
+    # big layers where the CPU has AVX-512); each must give the plain batched product's values exactly
+    monkeypatch.setattr(networks, "_TRANSPOSED_INPUT_GRAD", transposed_from)
     torch.manual_seed(n * inn + out)
     layer = StackedLinear(n, inn, out)
     x, g = torch.randn(n, 42, inn), torch.randn(n, 42, out)
@@ -275,3 +278,9 @@ def test_stacked_input_gradient_is_the_plain_product_bit_for_bit(n, inn, out):
     assert got.shape == (n, 42, inn) and got.is_contiguous()
     assert torch.equal(got, torch.bmm(g, layer.weight.detach().transpose(1, 2)))
     assert torch.equal(layer.weight.grad, torch.bmm(x.transpose(1, 2), g))
+
+
+@pytest.mark.parametrize("capability, expected", [("AVX512", 20_000), ("AVX2", math.inf), ("DEFAULT", math.inf)])
+def test_transposed_input_gradient_only_with_avx512(capability, expected, monkeypatch):
+    monkeypatch.setattr(torch.backends.cpu, "get_cpu_capability", lambda: capability)
+    assert networks._transposed_input_grad_from() == expected
