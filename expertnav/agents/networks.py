@@ -305,8 +305,9 @@ class StackedLinear(nn.Module):
         if self.out_features == 1:
             # a product over one term is one rounded multiply: the same values, without a BLAS call
             return grad_out * self.weight.transpose(1, 2)
-        if self.in_features * self.out_features >= _TRANSPOSED_INPUT_GRAD:
+        if self.in_features * self.out_features >= _TRANSPOSED_INPUT_GRAD and self.weight.device.type == "cpu":
             # (W g^T)^T: MKL runs this product faster than g W^T on the stored (n, in, out) layout
+            # on AVX-512 CPUs (measured there only; elsewhere, GPUs included, the plain product)
             return torch.bmm(self.weight, grad_out.transpose(1, 2)).transpose(1, 2).contiguous()
         return torch.bmm(grad_out, self.weight.transpose(1, 2))
 

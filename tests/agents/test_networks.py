@@ -280,6 +280,32 @@ def test_stacked_input_gradient_is_the_plain_product_bit_for_bit(n, inn, out, tr
     assert torch.equal(layer.weight.grad, torch.bmm(x.transpose(1, 2), g))
 
 
+def test_transposed_input_gradient_only_on_the_cpu(monkeypatch):
+    # the route was measured on CPUs: on any other device the input gradient is the plain product
+    # g W^T (one batched product), whatever the threshold; the meta device stands in for a GPU
+    from torch.utils._python_dispatch import TorchDispatchMode
+
+    class Ops(TorchDispatchMode):
+        def __init__(self):
+            super().__init__()
+            self.calls = []
+
+        def __torch_dispatch__(self, func, types, args=(), kwargs=None):
+            self.calls.append((func, [tuple(a.shape) for a in args if isinstance(a, torch.Tensor)]))
+            return func(*args, **(kwargs or {}))
+
+    monkeypatch.setattr(networks, "_TRANSPOSED_INPUT_GRAD", 0)
+    for device, first_input_grad_operands in (("cpu", [(2, 80, 60), (2, 60, 42)]),  # W, g^T
+                                              ("meta", [(2, 42, 60), (2, 60, 80)])):  # g, W^T
+        with torch.device(device):
+            layer = StackedLinear(2, 80, 60)
+            x, g = torch.randn(2, 42, 80), torch.randn(2, 42, 60)
+        with Ops() as ops:
+            got = layer.backward_(x, g)
+        bmms = [shapes for func, shapes in ops.calls if func is torch.ops.aten.bmm.default]
+        assert bmms[-1] == first_input_grad_operands and got.shape == (2, 42, 80)
+
+
 @pytest.mark.parametrize("capability, expected", [("AVX512", 20_000), ("AVX2", math.inf), ("DEFAULT", math.inf)])
 def test_transposed_input_gradient_only_with_avx512(capability, expected, monkeypatch):
     monkeypatch.setattr(torch.backends.cpu, "get_cpu_capability", lambda: capability)
