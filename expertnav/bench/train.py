@@ -23,6 +23,10 @@ Where there are two cores, ``parallel`` also times ``ours`` as the trainer runs 
 one learner thread plus ``AgentConfig.parallel_threads`` = 2 for the parts of the update whose
 result does not depend on the thread count (the same updates bit for bit). It is reported apart
 from the one-thread ratios.
+
+Also reported apart (``at_defaults``, where there are two cores): each library as it runs when
+nobody sets a thread count, ``parallel`` against SB3 on torch's thread count at the call (torch's
+default is one thread per core), timed last, in turns with each other alone.
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ from torch import nn
 
 from expertnav.agents import make_agent
 from expertnav.agents.td3 import OffPolicyAgent
+from expertnav.agents.threads import ThreadCount
 from expertnav.agents.networks import Actor, Critic
 from expertnav.buffers import MixedSampler, ReplayBuffer
 from expertnav.config import AgentConfig, load_config
@@ -224,6 +229,16 @@ def _sb3(same_networks: bool = False) -> Callable[[int], None]:
     return run
 
 
+def _on_threads(run: Callable[[int], None], n: int) -> Callable[[int], None]:
+    """``run`` on (at least) ``n`` torch threads."""
+
+    def run_n(k: int) -> None:
+        with ThreadCount(n):
+            run(k)
+
+    return run_n
+
+
 def _take_turns(runners: dict[str, Callable[[int], None]], updates: int, chunk: int) -> dict[str, float]:
     """Run every learner for ``updates`` updates, in turns of ``chunk``; their updates per second."""
     elapsed = dict.fromkeys(runners, 0.0)
@@ -246,7 +261,10 @@ def run_train_bench(updates: int = 400, include_sb3: bool = True, warmup: int = 
     Returns ``{"updates_per_s": {"ours", "naive", "sb3"}, "ratio_to_sb3": ours / sb3, ...}``,
     ``"parallel": {"threads", "updates_per_s", "ratio_to_ours"}`` (None on one core), and
     ``"sb3_same_networks": {"updates_per_s", "ours_updates_per_s", "ratio_of_ours"}`` (None without
-    SB3): timed after the others, in turns with ours alone, so that it leaves their turns as they were.
+    SB3): timed after the others, in turns with ours alone, so that it leaves their turns as they were;
+    ``"at_defaults": {"sb3_threads", "ours_updates_per_s", "sb3_updates_per_s", "ratio_to_sb3"}`` (None
+    without SB3 or on one core): ``parallel`` against SB3 on the thread count torch had at the call,
+    timed last, in turns with each other alone.
     """
     threads, denormal = torch.get_num_threads(), torch.set_flush_denormal(True)
     torch.set_num_threads(1)
@@ -260,10 +278,15 @@ def run_train_bench(updates: int = 400, include_sb3: bool = True, warmup: int = 
         if par > 1:
             runners["parallel"] = _ours(par_agent)
         same = {"ours": ours, "sb3_same_networks": _sb3(same_networks=True)} if include_sb3 else {}
+        defaults = {"ours": runners["parallel"], "sb3": _on_threads(_sb3(), threads)} \
+            if include_sb3 and par > 1 else {}
         for run in {**runners, **same}.values():  # ours once
+            run(warmup)
+        for run in defaults.values():
             run(warmup)
         rates = _take_turns(runners, updates, chunk)
         same_rates = _take_turns(same, updates, chunk) if same else None
+        default_rates = _take_turns(defaults, updates, chunk) if defaults else None
     finally:
         torch.set_num_threads(threads)
     par_rate = rates.pop("parallel", None)
@@ -279,5 +302,9 @@ def run_train_bench(updates: int = 400, include_sb3: bool = True, warmup: int = 
             "updates_per_s": round(same_rates["sb3_same_networks"], 2),
             "ours_updates_per_s": round(same_rates["ours"], 2),
             "ratio_of_ours": round(same_rates["ours"] / same_rates["sb3_same_networks"], 3)},
+        "at_defaults": None if default_rates is None else {
+            "sb3_threads": threads, "ours_updates_per_s": round(default_rates["ours"], 2),
+            "sb3_updates_per_s": round(default_rates["sb3"], 2),
+            "ratio_to_sb3": round(default_rates["ours"] / default_rates["sb3"], 3)},
     }
     return out

@@ -16,6 +16,7 @@ from expertnav.reproduce import CONFIG_DIR  # noqa: E402
 
 
 def test_bench_reports_every_learner_and_the_ratios():
+    threads = torch.get_num_threads()
     out = run_train_bench(updates=6, warmup=2, chunk=3)
     rates = out["updates_per_s"]
     assert set(rates) == {"ours", "naive", "sb3"} and all(r > 0 for r in rates.values())
@@ -32,8 +33,17 @@ def test_bench_reports_every_learner_and_the_ratios():
     assert same["updates_per_s"] > 0
     assert same["ours_updates_per_s"] > 0  # ours again, in turns with it alone
     assert same["ratio_of_ours"] == pytest.approx(same["ours_updates_per_s"] / same["updates_per_s"], rel=0.02)
+    defaults = out["at_defaults"]  # supplementary: ours and SB3 as each runs untouched
+    if cores() > 1:
+        assert defaults["sb3_threads"] == torch.get_num_threads()  # torch's count at the call
+        assert defaults["ours_updates_per_s"] > 0 and defaults["sb3_updates_per_s"] > 0
+        assert defaults["ratio_to_sb3"] == pytest.approx(
+            defaults["ours_updates_per_s"] / defaults["sb3_updates_per_s"], rel=0.02)
+    else:
+        assert defaults is None
+    assert torch.get_num_threads() == threads  # the bench restores the caller's count
     bare = run_train_bench(updates=2, warmup=1, include_sb3=False)
-    assert bare["ratio_to_sb3"] is None and bare["sb3_same_networks"] is None
+    assert bare["ratio_to_sb3"] is None and bare["sb3_same_networks"] is None and bare["at_defaults"] is None
 
 
 def _shapes(module: torch.nn.Module) -> list:
