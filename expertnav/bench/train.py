@@ -42,8 +42,8 @@ from torch import nn
 
 from expertnav.agents import make_agent
 from expertnav.agents.td3 import OffPolicyAgent
-from expertnav.agents.threads import ThreadCount
 from expertnav.agents.networks import Actor, Critic
+from expertnav.agents.threads import ThreadCount
 from expertnav.buffers import MixedSampler, ReplayBuffer
 from expertnav.config import AgentConfig, load_config
 from expertnav.constants import ACT_DIM, MAX_RANGE, OBS_DIM

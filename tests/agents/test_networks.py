@@ -295,15 +295,15 @@ def test_transposed_input_gradient_only_on_the_cpu(monkeypatch):
             return func(*args, **(kwargs or {}))
 
     monkeypatch.setattr(networks, "_TRANSPOSED_INPUT_GRAD", 0)
-    for device, first_input_grad_operands in (("cpu", [(2, 80, 60), (2, 60, 42)]),  # W, g^T
+    for device, input_grad_operands in (("cpu", [(2, 80, 60), (2, 60, 42)]),  # W, g^T
                                               ("meta", [(2, 42, 60), (2, 60, 80)])):  # g, W^T
         with torch.device(device):
             layer = StackedLinear(2, 80, 60)
             x, g = torch.randn(2, 42, 80), torch.randn(2, 42, 60)
         with Ops() as ops:
             got = layer.backward_(x, g)
-        bmms = [shapes for func, shapes in ops.calls if func is torch.ops.aten.bmm.default]
-        assert bmms[-1] == first_input_grad_operands and got.shape == (2, 42, 80)
+        bmms = [shapes for func, shapes in ops.calls if func is torch.ops.aten.bmm.default]  # weight grad, input grad
+        assert bmms[-1] == input_grad_operands and got.shape == (2, 42, 80)
 
 
 @pytest.mark.parametrize("capability, expected", [("AVX512", 20_000), ("AVX2", math.inf), ("DEFAULT", math.inf)])
