@@ -278,15 +278,15 @@ def run_train_bench(updates: int = 400, include_sb3: bool = True, warmup: int = 
         if par > 1:
             runners["parallel"] = _ours(par_agent)
         same = {"ours": ours, "sb3_same_networks": _sb3(same_networks=True)} if include_sb3 else {}
-        defaults = {"ours": runners["parallel"], "sb3": _on_threads(_sb3(), threads)} \
-            if include_sb3 and par > 1 else {}
+        sb3_default = _on_threads(_sb3(), threads) if include_sb3 and par > 1 else None
         for run in {**runners, **same}.values():  # ours once
             run(warmup)
-        for run in defaults.values():
-            run(warmup)
+        if sb3_default is not None:  # its peer, parallel, is warm already
+            sb3_default(warmup)
         rates = _take_turns(runners, updates, chunk)
         same_rates = _take_turns(same, updates, chunk) if same else None
-        default_rates = _take_turns(defaults, updates, chunk) if defaults else None
+        default_rates = None if sb3_default is None else \
+            _take_turns({"ours": runners["parallel"], "sb3": sb3_default}, updates, chunk)
     finally:
         torch.set_num_threads(threads)
     par_rate = rates.pop("parallel", None)

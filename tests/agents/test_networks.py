@@ -296,7 +296,7 @@ def test_transposed_input_gradient_only_on_the_cpu(monkeypatch):
 
     monkeypatch.setattr(networks, "_TRANSPOSED_INPUT_GRAD", 0)
     for device, input_grad_operands in (("cpu", [(2, 80, 60), (2, 60, 42)]),  # W, g^T
-                                              ("meta", [(2, 42, 60), (2, 60, 80)])):  # g, W^T
+                                        ("meta", [(2, 42, 60), (2, 60, 80)])):  # g, W^T
         with torch.device(device):
             layer = StackedLinear(2, 80, 60)
             x, g = torch.randn(2, 42, 80), torch.randn(2, 42, 60)
