@@ -297,7 +297,13 @@ class StackedLinear(nn.Module):
         """Manual backward of ``forward(x)`` for all members: set (overwrite) ``weight.grad`` and
         ``bias.grad`` (in place where they exist) from ``x`` (n, B, in) and ``grad_out`` (n, B, out);
         return the input gradient (n, B, in), or None. The same kernels autograd would run."""
-        _write_grad(self.weight, torch.bmm, x.transpose(1, 2), grad_out)
+        if self.out_features == 1 and self.n > 1 and self.weight.grad is not None:
+            # (g^T x), written into the (n, in, 1) gradient as (n, 1, in), the same memory: MKL gives
+            # x^T g's bits 8-15x faster this way round (its batched product with one output column is
+            # slow: 65 us for the critics' 600 -> 1 layer at B = 42, session 11)
+            torch.bmm(grad_out.transpose(1, 2), x, out=self.weight.grad.view(self.n, 1, self.in_features))
+        else:
+            _write_grad(self.weight, torch.bmm, x.transpose(1, 2), grad_out)
         if self.bias is not None:
             _write_grad(self.bias, torch.sum, grad_out, 1, keepdim=True)
         if not need_input_grad:
