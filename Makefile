@@ -27,6 +27,7 @@ test: $(VENV)/.all
 bench: $(VENV)/.all
 	$(VENV)/bin/expertnav bench sim --json
 	$(VENV)/bin/expertnav bench train --json
+	$(VENV)/bin/expertnav bench ceiling --json
 
 clean:
 	rm -rf $(VENV) runs

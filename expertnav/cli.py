@@ -54,6 +54,13 @@ def _bench_train(a):
     print(json.dumps(res) if a.json else json.dumps(res, indent=2))
 
 
+def _bench_ceiling(a):
+    from expertnav.bench.ceiling import run_ceiling_bench
+
+    res = run_ceiling_bench(updates=a.updates, include_sb3=not a.no_sb3)
+    print(json.dumps(res) if a.json else json.dumps(res, indent=2))
+
+
 def _demos_collect(a):
     from expertnav.demos.collect import collect
 
@@ -157,6 +164,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--updates", type=int, default=400)
     s.add_argument("--no-sb3", action="store_true")
     s.set_defaults(fn=_bench_train)
+    s = b.add_parser("ceiling", help="the fastest one-thread update these networks allow here, against SB3")
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--updates", type=int, default=400)
+    s.add_argument("--no-sb3", action="store_true")
+    s.set_defaults(fn=_bench_ceiling)
 
     d = sub.add_parser("demos", help="expert demonstrations").add_subparsers(dest="sub", required=True)
     s = d.add_parser("collect", help="record demonstrations of a scripted expert")

@@ -53,3 +53,10 @@ def test_main_job_quick(tmp_path, monkeypatch):
     run = tmp_path / "main" / "ours_w_buffer"
     assert json.loads((run / "done.json").read_text())["step"] >= 600
     assert (run / "eval" / "table4.json").exists() and (run / "eval" / "fig5_scenarios.png").exists()
+
+
+def test_bench_ceiling_prints_one_json_object(capsys):
+    assert main(["bench", "ceiling", "--json", "--updates", "2", "--no-sb3"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["updates"] == 2 and out["products_per_update"]["big"] == 11
+    assert out["ms_per_update"]["ours"] > 0 and out["max_ratio_to_sb3"] is None
