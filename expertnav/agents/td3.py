@@ -56,15 +56,34 @@ from expertnav.constants import ACT_DIM, OBS_DIM
 Batch = Mapping[str, Any]  #: obs (B,24), act (B,2), rew (B,), next_obs (B,24), done (B,): arrays or tensors
 
 
+def _zeros_aligned_at(length: int, at: int, like: Tensor) -> Tensor:
+    """A 1-D zero tensor of ``length`` elements (``like``'s dtype and device) whose element ``at``
+    starts a 64-byte cache line: a view into a slightly larger buffer."""
+    per_line = max(1, 64 // like.element_size())
+    buf = torch.zeros(length + per_line, dtype=like.dtype, device=like.device)
+    start = -(buf.data_ptr() // like.element_size() + at) % per_line
+    return buf[start:start + length]
+
+
+def _largest_offset(params: Sequence[Tensor]) -> int:
+    """Where the largest of ``params`` starts in their concatenation."""
+    sizes = [p.numel() for p in params]
+    return sum(sizes[:sizes.index(max(sizes))])
+
+
 def flatten_parameters(module: torch.nn.Module) -> Tensor:
     """Move ``module``'s parameters into one contiguous 1-D tensor and return it.
 
     Each parameter becomes a view of the returned tensor (same values, order of
     ``module.parameters()``), so one ``lerp_`` over two such tensors soft-updates a whole network.
-    Call after moving the module to its device (``.to()`` would replace the views).
+    The tensor is placed so that its largest parameter starts on a cache line, as its gradient does
+    in :func:`flatten_gradients` (the actor's 600 x 800 weight gradient, written across cache lines,
+    took 13-54% longer on an AMD EPYC, session 11); the layout, and so every elementwise kernel's
+    result, is the same wherever it starts. Call after moving the module to its device (``.to()``
+    would replace the views).
     """
     params = list(module.parameters())
-    flat = torch.empty(sum(p.numel() for p in params), dtype=params[0].dtype, device=params[0].device)
+    flat = _zeros_aligned_at(sum(p.numel() for p in params), _largest_offset(params), params[0])
     offset = 0
     for p in params:
         n = p.numel()
@@ -76,12 +95,13 @@ def flatten_parameters(module: torch.nn.Module) -> Tensor:
 
 def flatten_gradients(module: torch.nn.Module, flat: Tensor) -> Tensor:
     """Give ``module``'s parameters (flattened into ``flat`` by :func:`flatten_parameters`)
-    gradients that are views of one zero tensor shaped like ``flat``; set it as ``flat.grad`` and
-    return it. The manual backward passes write into these views in place, so one optimizer step
-    over ``flat`` updates the whole network."""
-    grad = torch.zeros_like(flat)
+    gradients that are views of one zero tensor shaped like ``flat`` (its largest parameter's on a
+    cache line); set it as ``flat.grad`` and return it. The manual backward passes write into these
+    views in place, so one optimizer step over ``flat`` updates the whole network."""
+    params = list(module.parameters())
+    grad = _zeros_aligned_at(flat.numel(), _largest_offset(params), flat)
     offset = 0
-    for p in module.parameters():
+    for p in params:
         n = p.numel()
         p.grad = grad[offset:offset + n].view_as(p)
         offset += n

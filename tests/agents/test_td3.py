@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from expertnav.agents import DDPG, TD3, make_agent
-from expertnav.agents.td3 import FastAdam
+from expertnav.agents.td3 import FastAdam, flatten_gradients, flatten_parameters
 from expertnav.agents.threads import cores
 from expertnav.config import AgentConfig
 
@@ -456,3 +456,30 @@ def test_update_many_equals_single_updates_bit_for_bit(algo, first, sizes):
         for k in sa:
             assert torch.equal(sa[k], sb[k]), (name, k)
     assert torch.equal(a.noise_rng.get_state(), b.noise_rng.get_state())
+
+
+@pytest.mark.parametrize("widths", [(3, 5, 7), (24, 801, 36), (3, 601, 800, 2)])
+def test_flat_parameters_keep_values_and_order_with_the_largest_on_a_cache_line(widths):
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(*[torch.nn.Linear(a, b) for a, b in zip(widths, widths[1:])])
+    before = [p.detach().clone() for p in net.parameters()]
+    flat = flatten_parameters(net)
+    grad = flatten_gradients(net, flat)
+    params = list(net.parameters())
+    largest = max(range(len(params)), key=lambda i: params[i].numel())
+    assert params[largest].data_ptr() % 64 == 0 and params[largest].grad.data_ptr() % 64 == 0
+    offset = 0  # each parameter (and gradient) is the next piece of the flat vector, values kept
+    for p, b in zip(params, before):
+        assert p.data_ptr() == flat.data_ptr() + 4 * offset and p.grad.data_ptr() == grad.data_ptr() + 4 * offset
+        assert torch.equal(p, b)
+        offset += p.numel()
+    assert offset == flat.numel() == grad.numel() and flat.grad is grad and not grad.any()
+    flat.data.mul_(2.0)  # the views follow the flat vector
+    assert torch.equal(params[largest], 2 * before[largest])
+
+
+def test_the_actors_big_weight_and_its_gradient_start_on_a_cache_line():
+    agent = make_agent(AgentConfig(), 0)
+    for actor in (agent.actor, agent.actor_target):
+        assert actor.decoder[2].weight.data_ptr() % 64 == 0
+    assert agent.actor.decoder[2].weight.grad.data_ptr() % 64 == 0
