@@ -113,9 +113,13 @@ def _best_ms(fn: Callable[[], object], calls: int, repeats: int) -> float:
 def product_ms(calls: int = 100, repeats: int = 3) -> dict[str, float]:
     """Tight-loop ms of each product of :data:`PRODUCTS_PER_UPDATE` at batch 42, as the update calls
     it: the critics' layers stored (in, out) as batched products, the actor's (out, in)."""
-    torch.manual_seed(0)
-    x, g = torch.randn(1, BATCH, 800), torch.randn(1, BATCH, 600)
-    w_critic, w_actor, bias = torch.randn(1, 800, 600) * 0.03, torch.randn(600, 800) * 0.03, torch.randn(600)
+    gen = torch.Generator().manual_seed(0)  # its own: the caller's global RNG stays as it was
+
+    def randn(*shape: int) -> torch.Tensor:
+        return torch.randn(*shape, generator=gen)
+
+    x, g = randn(1, BATCH, 800), randn(1, BATCH, 600)
+    w_critic, w_actor, bias = randn(1, 800, 600) * 0.03, randn(600, 800) * 0.03, randn(600)
     wg_critic, wg_actor = torch.empty(1, 800, 600), torch.empty(600, 800)
     ops = {
         "critic_forward": lambda: torch.bmm(x, w_critic),
@@ -155,7 +159,7 @@ def run_ceiling_bench(updates: int = 400, warmup: int = 50, chunk: int = 10, inc
         runners = {"ours": _ours(agent), "ours_shrunk": _ours(small)}
         if include_sb3:
             runners["sb3"] = _sb3()
-        counted = products_per_update(make_agent(AgentConfig(parallel_threads=1), seed=0))
+        counted = products_per_update(agent)  # its updates count towards ours' warm-up
         for run in runners.values():
             run(warmup)
         ms = {k: 1e3 / v for k, v in _take_turns(runners, updates, chunk).items()}

@@ -55,3 +55,13 @@ def test_ceiling_bench_floor_and_ratios_add_up():
     assert torch.get_num_threads() == threads
     bare = run_ceiling_bench(updates=2, warmup=1, include_sb3=False, product_calls=1, repeats=1)
     assert bare["ms_per_update"]["sb3"] is None and bare["max_ratio_to_sb3"] is None
+
+
+def test_product_timing_leaves_the_global_rng_alone():
+    from expertnav.bench.ceiling import product_ms
+
+    torch.manual_seed(5)
+    expected = torch.rand(3)
+    torch.manual_seed(5)
+    product_ms(calls=1, repeats=1)
+    assert torch.equal(torch.rand(3), expected)
