@@ -71,6 +71,11 @@ def _largest_offset(params: Sequence[Tensor]) -> int:
     return sum(sizes[:sizes.index(max(sizes))])
 
 
+def _pieces(flat: Tensor, params: Sequence[Tensor]) -> list[Tensor]:
+    """``flat`` cut into consecutive views shaped like ``params``, in their order."""
+    return [piece.view_as(p) for piece, p in zip(flat.split([p.numel() for p in params]), params)]
+
+
 def flatten_parameters(module: torch.nn.Module) -> Tensor:
     """Move ``module``'s parameters into one contiguous 1-D tensor and return it.
 
@@ -84,12 +89,9 @@ def flatten_parameters(module: torch.nn.Module) -> Tensor:
     """
     params = list(module.parameters())
     flat = _zeros_aligned_at(sum(p.numel() for p in params), _largest_offset(params), params[0])
-    offset = 0
-    for p in params:
-        n = p.numel()
-        flat[offset:offset + n].copy_(p.detach().reshape(-1))
-        p.data = flat[offset:offset + n].view_as(p)
-        offset += n
+    for p, piece in zip(params, _pieces(flat, params)):
+        piece.copy_(p.detach())
+        p.data = piece
     return flat
 
 
@@ -100,11 +102,8 @@ def flatten_gradients(module: torch.nn.Module, flat: Tensor) -> Tensor:
     views in place, so one optimizer step over ``flat`` updates the whole network."""
     params = list(module.parameters())
     grad = _zeros_aligned_at(flat.numel(), _largest_offset(params), flat)
-    offset = 0
-    for p in params:
-        n = p.numel()
-        p.grad = grad[offset:offset + n].view_as(p)
-        offset += n
+    for p, piece in zip(params, _pieces(grad, params)):
+        p.grad = piece
     flat.grad = grad
     return grad
 
