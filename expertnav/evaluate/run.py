@@ -1,0 +1,154 @@
+"""The whole evaluation of a policy or a run folder: every table, figure and JSON file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping, Optional
+
+import numpy as np
+
+from expertnav.evaluate.common import (GENERALIZATION_SEED, _load_demos, _torch_threads, _write_json, as_policy,
+                                       expert_positions, load_policy)
+from expertnav.evaluate.plots import plot_fig4, plot_fig5
+from expertnav.evaluate.scenarios import default_generalization_world, evaluate_scenarios, generalization
+from expertnav.evaluate.tables import table4, table5
+
+
+def _fmt(x, spec: str = ".2f") -> str:
+    return "-" if x is None else format(x, spec)
+
+
+def format_summary(summary: Mapping) -> str:
+    """The short table printed by :func:`evaluate_policy`."""
+    t4, t5 = summary["table4"], summary["table5"]
+    p, e = t5["policy"], t5["expert"]
+    g = summary["generalization"]
+    lines = [
+        f"evaluation of {summary['label']} -> {summary['out_dir']}",
+        f"Table 4 ({t4['samples']} samples): v_delta {_fmt(t4['v_delta_mean'])} +- {_fmt(t4['v_delta_sd'])} m/s, "
+        f"w_delta {_fmt(t4['w_delta_mean'])} +- {_fmt(t4['w_delta_sd'])} rad/s "
+        f"(MAE v {_fmt(t4['mae_v'])}, w {_fmt(t4['mae_w'])})",
+        f"Table 5 ({p.get('episodes', 0)} episodes){'':8s}{'policy':>14s}{'expert':>14s}",
+    ]
+    if p.get("episodes"):
+        rows = [("step_delta", f"{_fmt(p['step_delta_mean'])} +- {_fmt(p['step_delta_sd'], '.1f')}", "-"),
+                ("r_ep", f"{_fmt(p['r_ep_mean'])} +- {_fmt(p['r_ep_sd'], '.1f')}",
+                 f"{_fmt(e['r_ep_mean'])} +- {_fmt(e['r_ep_sd'], '.1f')}"),
+                ("v (m/s)", f"{_fmt(p['v_mean'])} +- {_fmt(p['v_sd'])}", f"{_fmt(e['v_mean'])} +- {_fmt(e['v_sd'])}"),
+                ("|w| (rad/s)", f"{_fmt(p['abs_w_mean'])} +- {_fmt(p['abs_w_sd'])}",
+                 f"{_fmt(e['abs_w_mean'])} +- {_fmt(e['abs_w_sd'])}"),
+                ("L2 (m)", f"{_fmt(p['l2_mean'])} +- {_fmt(p['l2_sd'], '.1f')}", "-"),
+                ("sum L2 (m)", _fmt(p["l2_total"]), "-"),
+                ("succ/coll/tout", f"{p['success']:.0%}/{p['collision']:.0%}/{p['timeout']:.0%}", "100%/0%/0%")]
+        lines += [f"  {name:14s}{a:>22s}{b:>16s}" for name, a, b in rows]
+    if summary.get("scenarios"):
+        lines.append("scenarios: " + ", ".join(f"{s['world'].split('/')[-1]} {s['end']}" for s in summary["scenarios"]))
+    lines.append(f"generalization in {g['world']} ({g['episodes']} pairs): success {g['success']:.0%}, "
+                 f"collision {g['collision']:.0%}, timeout {g['timeout']:.0%}, "
+                 f"mean path {g['mean_path_length']:.2f} m")
+    return "\n".join(lines)
+
+
+def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str] = None, episodes: int = 100,
+                    coefficients: Optional[Mapping[str, float]] = None, *, train_world: Optional[str] = None,
+                    sim_config=None, label: str = "policy", seed: int = GENERALIZATION_SEED,
+                    scenarios: bool = True, figures: bool = True, verbose: bool = True,
+                    threads: Optional[int] = 1) -> dict:
+    """Evaluate ``policy`` (obs (N, 24) -> actor-space actions (N, 2), or an Actor) against
+    ``demos`` (a folder or a list of :class:`~expertnav.demos.schema.Demo`); write the files of the
+    module docstring into ``out_dir`` and return the summary dict (``table4``, ``table5`` with
+    ``policy`` / ``expert`` aggregates, ``scenarios``, ``generalization``, ``files``).
+
+    ``world``: the generalization world (default :func:`default_generalization_world` of
+    ``train_world``). ``coefficients``: of the expert-feature reward used for r_ep (default:
+    Table 3). ``sim_config``: a SimConfig or its dict (the run's ``env.sim``; max_steps is fixed
+    at 500). ``episodes``: generalization pairs. ``threads``: torch threads while evaluating
+    (None: leave as is).
+    """
+    with _torch_threads(threads):
+        return _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, train_world, sim_config,
+                                label, seed, scenarios, figures, verbose)
+
+
+def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, train_world, sim_config, label, seed,
+                     scenarios, figures, verbose) -> dict:
+    fn = as_policy(policy)
+    demos = _load_demos(demos)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files: dict[str, str] = {}
+
+    t4 = table4(fn, demos)
+    files["table4"] = str(_write_json(t4, out / "table4.json"))
+
+    t5, runs = table5(fn, demos, coefficients=coefficients, sim_config=sim_config)
+    files["table5"] = str(_write_json(t5, out / "table5.json"))
+    traj = {}
+    for i, (d, r) in enumerate(zip(demos, runs)):
+        if r is not None:
+            traj[f"policy_{i:04d}"] = r["path"].astype(np.float32)
+            traj[f"expert_{i:04d}"] = expert_positions(d).astype(np.float32)
+    np.savez_compressed(out / "trajectories.npz", **traj)
+    files["trajectories"] = str(out / "trajectories.npz")
+
+    scen = evaluate_scenarios(fn, sim_config=sim_config, coefficients=coefficients) if scenarios else []
+    scen_public = [{k: v for k, v in s.items() if not k.startswith("_")} for s in scen]
+    files["scenarios"] = str(_write_json(scen_public, out / "scenarios.json"))
+
+    gen_world = world or default_generalization_world(train_world)
+    gen = generalization(fn, gen_world, episodes=episodes, seed=seed, sim_config=sim_config)
+    gen["train_world"] = train_world
+    files["generalization"] = str(_write_json(gen, out / "generalization.json"))
+
+    if figures:
+        files["fig4"] = str(plot_fig4(t5["episodes"], runs, demos, out / "fig4_trajectories.png", label=label))
+        files["fig5"] = str(plot_fig5(scen, out / "fig5_scenarios.png", label=label))
+
+    summary = {"label": label, "out_dir": str(out), "table4": t4,
+               "table5": {k: v for k, v in t5.items() if k != "episodes"},
+               "scenarios": scen_public, "generalization": gen, "files": files}
+    _write_json(summary, out / "summary.json")
+    summary["files"]["summary"] = str(out / "summary.json")
+    if verbose:
+        print(format_summary(summary))
+    return summary
+
+
+def evaluate_run(run_dir: str | Path, demos, world: Optional[str] = None, episodes: int = 100,
+                 policy: Any = None, out_dir: Optional[str | Path] = None,
+                 coefficients: Optional[Mapping[str, float]] = None, **kw) -> dict:
+    """Evaluate a run folder's policy (``RUN_DIR/checkpoints/latest.pt``) into ``RUN_DIR/eval/``.
+
+    ``policy``: evaluate this callable instead of the checkpoint's actor (the run's config still
+    gives the simulator settings, the training world and the coefficients when it has them).
+    ``coefficients``: the expert-feature coefficients for r_ep; default the checkpoint's, else
+    Table 3. Pass the same ones to every method of a comparison (a baseline's checkpoint has none).
+    Other keywords go to :func:`evaluate_policy`.
+    """
+    run_dir = Path(run_dir)
+    meta: dict = {}
+    if policy is None:
+        policy, meta = load_policy(run_dir)
+    else:
+        try:
+            from expertnav.checkpoint import load_checkpoint
+
+            ck = load_checkpoint(run_dir)
+            meta = {"config": ck.get("config"), "coefficients": ck.get("coefficients")}
+        except (FileNotFoundError, ValueError):
+            meta = {}
+    config = meta.get("config") or {}
+    if not config and (run_dir / "config.yaml").is_file():
+        import yaml
+
+        config = yaml.safe_load((run_dir / "config.yaml").read_text()) or {}
+    env = config.get("env") or {}
+    kw.setdefault("train_world", env.get("world"))
+    kw.setdefault("sim_config", env.get("sim"))
+    kw.setdefault("label", run_dir.name)
+    summary = evaluate_policy(policy, demos, out_dir or run_dir / "eval", world=world, episodes=episodes,
+                              coefficients=coefficients if coefficients is not None else meta.get("coefficients"), **kw)
+    summary["checkpoint"] = {k: meta.get(k) for k in ("path", "step", "updates") if k in meta}
+    if "summary" in summary["files"]:
+        _write_json(summary, Path(summary["files"]["summary"]))
+    return summary
