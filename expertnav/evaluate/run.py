@@ -55,8 +55,8 @@ def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str
                     scenarios: bool = True, figures: bool = True, verbose: bool = True,
                     threads: Optional[int] = 1) -> dict:
     """Evaluate ``policy`` (obs (N, 24) -> actor-space actions (N, 2), or an Actor) against
-    ``demos`` (a folder or a list of :class:`~expertnav.demos.schema.Demo`); write the files of the
-    module docstring into ``out_dir`` and return the summary dict (``table4``, ``table5`` with
+    ``demos`` (a folder or a list of :class:`~expertnav.demos.schema.Demo`); write the files listed in
+    :mod:`expertnav.evaluate` into ``out_dir`` and return the summary dict (``table4``, ``table5`` with
     ``policy`` / ``expert`` aggregates, ``scenarios``, ``generalization``, ``files``).
 
     ``world``: the generalization world (default :func:`default_generalization_world` of

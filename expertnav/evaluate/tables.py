@@ -56,7 +56,7 @@ def expert_row(demos: Sequence, reward_fn) -> dict:
 
 
 def aggregate_episodes(eps: Sequence[Mapping], vw: Sequence[np.ndarray]) -> dict:
-    """Table 5 aggregates of per-episode records (see the module docstring) and their commands."""
+    """Table 5 aggregates of per-episode records (definitions in :mod:`expertnav.evaluate`) and their commands."""
     n = len(eps)
     if n == 0:
         return {"episodes": 0}
