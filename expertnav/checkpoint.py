@@ -21,10 +21,11 @@ were not written by :func:`save_policy_checkpoint`, :func:`load_actor` also acce
 weights under ``ckpt["agent"]["actor"]`` (a bare ``OffPolicyAgent.state_dict()`` nested under
 ``"agent"``).
 
-Files are written atomically (a temporary file in the same folder, then ``os.replace``), so a
-reader never sees half a checkpoint while training runs. Loading first tries
-``torch.load(weights_only=True)`` and falls back to a full unpickle only for files that hold
-other Python objects (such as NumPy RNG states): only load checkpoints you trust.
+Files are written atomically (a temporary file in the same folder, then ``os.replace``; mode 0644,
+or the mode of the file replaced), so a reader never sees half a checkpoint while training runs.
+Loading (:func:`torch_load`) first tries ``torch.load(weights_only=True)`` and falls back to a full
+unpickle only for ``torch.save`` archives that hold other Python objects (such as NumPy RNG
+states): only load checkpoints you trust. Any other file gives a ValueError naming it.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import dataclasses
 import os
 import pickle
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
@@ -117,6 +119,11 @@ def atomic_torch_save(obj, path: str | os.PathLike) -> Path:
             torch.save(obj, f)
             f.flush()
             os.fsync(f.fileno())
+        try:  # mkstemp creates 0600: keep the mode of the file replaced, else the usual 0644 (a ROS
+            mode = path.stat().st_mode & 0o777  # node running as another user must read the policy)
+        except FileNotFoundError:
+            mode = 0o644
+        os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -127,13 +134,34 @@ def atomic_torch_save(obj, path: str | os.PathLike) -> Path:
     return path
 
 
+def torch_load(path: str | os.PathLike, weights_only: bool = True) -> Any:
+    """``torch.load`` of a ``torch.save`` file onto the CPU, or a ValueError naming the file.
+
+    ``weights_only``: try the safe loader first and fall back to a full unpickle only for files
+    that hold other Python objects (trusted files only); ``False``: the full unpickle at once.
+    Anything that is not a readable ``torch.save`` archive (empty, truncated, another format) is
+    never unpickled."""
+    p = Path(path)
+    if not zipfile.is_zipfile(p):
+        raise ValueError(f"{p}: not a checkpoint (expected a file written by torch.save: an empty, truncated "
+                         f"or foreign file)")
+    try:
+        if weights_only:
+            try:
+                return torch.load(p, map_location="cpu", weights_only=True)
+            except pickle.UnpicklingError:  # other Python objects inside (trusted files only)
+                pass
+        return torch.load(p, map_location="cpu", weights_only=False)
+    except Exception as e:  # a damaged archive: one clear message instead of the unpickler's
+        first = str(e).strip().splitlines()[0] if str(e).strip() else ""
+        raise ValueError(f"{p}: not a readable checkpoint ({type(e).__name__}{': ' + first if first else ''})") \
+            from None
+
+
 def load_checkpoint(path: str | os.PathLike) -> dict:
     """The raw checkpoint dict of a ``.pt`` file or run folder (CPU tensors)."""
     p = resolve_checkpoint(path)
-    try:
-        ckpt = torch.load(p, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError:  # other Python objects inside (trusted files only)
-        ckpt = torch.load(p, map_location="cpu", weights_only=False)
+    ckpt = torch_load(p)
     if not isinstance(ckpt, dict):
         raise ValueError(f"{p}: not a policy checkpoint (a {type(ckpt).__name__}, expected a dict)")
     return ckpt
