@@ -28,13 +28,14 @@ import yaml
 
 from expertnav.agents import make_agent
 from expertnav.buffers import ExpertBuffer, MixedSampler, ReplayBuffer
-from expertnav.checkpoint import atomic_torch_save, save_policy_checkpoint
+from expertnav.checkpoint import atomic_torch_save, save_policy_checkpoint, torch_load
 from expertnav.config import Config, ConfigError, load_config, to_dict
 from expertnav.controllers import go_to_goal
 from expertnav.env import NavVectorEnv
 from expertnav.nstep import NStepAccumulator, nstep_episodes
 from expertnav.rewards import reward_from_config
 from expertnav.rollout import rollout_pairs
+from expertnav.runlogs import RESUMABLE_CHANGES, config_diff, run_files, trim_logs
 
 DEFAULT_CONFIG = Path(__file__).parent / "configs" / "ours_w_buffer.yaml"
 
@@ -85,6 +86,7 @@ class Trainer:
         self.window = self._new_window()
         self.wall_offset = 0.0  # wall time of earlier sessions of this run
         self.best: Optional[dict] = None  # {"success", "step", "actor"}: best on the validation pairs
+        self.last_eval: Optional[dict] = None  # the evaluation at the checkpoint's step, if logged
         self.obs = None
 
     # ------------------------------------------------------------------ schedules
@@ -112,7 +114,9 @@ class Trainer:
     def _open_logs(self):
         from torch.utils.tensorboard import SummaryWriter
 
-        self.tb = SummaryWriter(str(self.out / "tb"), purge_step=self.agent.updates or None)
+        # no purge_step: the tags count env steps (train/, eval/) or updates (q/), so one purge step
+        # cannot fit both; load() has trimmed the events of a resumed run instead (trim_logs)
+        self.tb = SummaryWriter(str(self.out / "tb"))
         self.metrics = open(self.out / "metrics.jsonl", "a")
 
     def _record(self, rec: dict) -> None:
@@ -192,15 +196,20 @@ class Trainer:
                                step=self.step, updates=self.agent.updates)
 
     def load(self) -> bool:
+        """Restore ``checkpoints/state.pt`` if there is one (False if not) and drop the log records
+        written after it (the resumed run writes them again, bit for bit)."""
         path = self.out / "checkpoints" / "state.pt"
         if not path.exists():
             return False
         # onto the CPU: torch.set_rng_state takes a CPU tensor, and the agent's and optimizers'
         # load_state_dict copy their tensors onto the agent's device
-        st = torch.load(path, map_location="cpu", weights_only=False)
-        if st["config"] != to_dict(self.cfg):
-            raise ConfigError(f"{self.out}: --resume with a configuration that differs from the run's "
-                              f"checkpoint; start a new RUN_DIR or use the same config")
+        st = torch_load(path, weights_only=False)
+        if not isinstance(st, dict) or not {"agent", "config", "step"} <= set(st):
+            raise ValueError(f"{path}: not a resume state written by expertnav train")
+        differ = [k for k in config_diff(st["config"], to_dict(self.cfg)) if k not in RESUMABLE_CHANGES]
+        if differ:
+            raise ConfigError(f"{self.out}: --resume with a configuration that differs from the run's checkpoint "
+                              f"in {', '.join(differ)}; start a new RUN_DIR or use the same config")
         self.agent.load_state_dict(st["agent"])
         self.H.load_state_dict(st["H"])
         self.sampler.rng, self.rng = st["sampler_rng"], st["rng"]
@@ -213,6 +222,7 @@ class Trainer:
         self.window, self.wall_offset = st["window"], st["wall"]
         self.best = st.get("best")
         torch.set_rng_state(st["torch_rng"])
+        self.last_eval = trim_logs(self.out, self.step, self.agent.updates)
         return True
 
     def _coefficients(self) -> Optional[dict]:
@@ -268,7 +278,7 @@ class Trainer:
 
         bar = tqdm(total=total, initial=self.step, unit="step", disable=not self.progress, dynamic_ncols=True,
                    mininterval=1.0)
-        last_eval = None
+        last_eval = self.last_eval
         u0, t_bar = self.agent.updates, time.time()
         try:
             while self.step < total:
@@ -330,18 +340,46 @@ class Trainer:
 
 def train(cfg: Config, out: str | Path, resume: bool = False, progress: bool = True,
           total_steps: Optional[int] = None) -> dict:
-    """Train one run into ``out``; with ``resume`` continue from its last checkpoint."""
+    """Train one run into ``out``; with ``resume`` continue from its last checkpoint.
+
+    Never overwrites a run: without ``resume``, a folder that holds one is refused. With it, a
+    folder holding a finished run's policy but not its resume state (``checkpoints/state.pt``) is
+    refused too, a run killed before its first checkpoint starts again from step 0 (its logs are
+    replaced: the same config and seed write them again), and a finished run is returned as it is
+    unless ``train.steps`` (or ``total_steps``) now asks for more."""
     out = Path(out)
-    if not resume and (out / "checkpoints" / "state.pt").exists():
-        raise ConfigError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
+    found = run_files(out)
+    if not resume and found:
+        raise ConfigError(f"{out} already holds a run ({', '.join(found)}); pass --resume to continue it "
+                          f"or choose another --out")
     t = Trainer(cfg, out, progress=progress)
-    if resume and not t.load() and progress:
-        print(f"expertnav: no checkpoint in {out}; starting a new run")
+    total = int(total_steps if total_steps is not None else cfg.train.steps)
+    if resume and not t.load():
+        if set(found) & {"checkpoints/latest.pt", "done.json"}:
+            raise ConfigError(f"{out}: --resume needs checkpoints/state.pt, the run's resume state, which this "
+                              f"folder lacks (it holds {', '.join(found)}), so the run cannot be continued "
+                              f"exactly; choose another --out")
+        if (out / "config.yaml").is_file():
+            differ = config_diff(yaml.safe_load((out / "config.yaml").read_text()) or {}, to_dict(cfg))
+            differ = [k for k in differ if k not in RESUMABLE_CHANGES]
+            if differ:
+                raise ConfigError(f"{out}: --resume of a run killed before its first checkpoint, with a "
+                                  f"configuration that differs in {', '.join(differ)}; use the same config "
+                                  f"or choose another --out")
+        trim_logs(out, 0, 0)
+        if progress:
+            print(f"expertnav: no checkpoint in {out}; starting the run from step 0")
+    elif resume and t.step >= total and (out / "done.json").is_file():
+        if progress:
+            print(f"expertnav: {out} already finished {t.step} env steps; pass a larger --steps to train on")
+        return json.loads((out / "done.json").read_text())
+    (out / "done.json").unlink(missing_ok=True)  # a continued run is unfinished until it ends
     return t.run(total_steps)
 
 
 def train_command(config=None, out=None, steps=None, seed=None, resume=False, device=None) -> dict:
-    """`expertnav train`: load the config, apply command-line overrides, train, print a summary."""
+    """`expertnav train`: load the config (with ``resume`` and no ``config``: the run's own
+    ``config.yaml``), apply command-line overrides, train, print a summary."""
     overrides: dict = {"train": {}, "agent": {}}
     if steps is not None:
         overrides["train"]["steps"] = steps
@@ -349,6 +387,8 @@ def train_command(config=None, out=None, steps=None, seed=None, resume=False, de
         overrides["train"]["seed"] = seed
     if device is not None:
         overrides["agent"]["device"] = device
+    if config is None and resume and out is not None and (Path(out) / "config.yaml").is_file():
+        config = Path(out) / "config.yaml"  # the run's own resolved config
     cfg = load_config(config or DEFAULT_CONFIG, overrides)
     summary = train(cfg, out, resume=resume)
     ev = summary["final_eval"]

@@ -72,8 +72,100 @@ def test_resume_refuses_other_config(tmp_path):
     part = Trainer(_cfg(tmp_path), tmp_path / "r", progress=False)
     part.run(total_steps=200)
     other = Trainer(_cfg(tmp_path, expl_noise_start=0.9), tmp_path / "r", progress=False)
-    with pytest.raises(ConfigError, match="differs"):
+    with pytest.raises(ConfigError, match="differs .* in train.expl_noise_start;"):
         other.load()
+    longer = Trainer(_cfg(tmp_path, steps=600), tmp_path / "r", progress=False)
+    assert longer.load() and longer.step == 200  # a larger budget continues the run
+
+
+class _Killed(Exception):
+    pass
+
+
+def _metrics(out, drop=("wall",)):
+    recs = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
+    return [{k: v for k, v in r.items() if k not in drop} for r in recs]
+
+
+def _tb_steps(out):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    ea = EventAccumulator(str(out / "tb"))
+    ea.Reload()
+    return {tag: [(e.step, e.value) for e in ea.Scalars(tag)] for tag in ea.Tags()["scalars"]}
+
+
+def test_resume_after_a_kill_logs_each_step_once(tmp_path):
+    cfg = _cfg(tmp_path, steps=800, checkpoint_every=400, eval_every=200)
+    full = tmp_path / "full"
+    train(cfg, full, progress=False)
+    killed = Trainer(cfg, tmp_path / "r", progress=False)
+    log_window = killed._log_window
+
+    def log_then_die():
+        log_window()
+        if killed.step == 600:  # two log windows and an evaluation after the checkpoint at 400
+            raise _Killed
+
+    killed._log_window = log_then_die
+    with pytest.raises(_Killed):
+        killed.run()
+    killed.tb.close()
+    killed.metrics.close()
+    with open(tmp_path / "r" / "metrics.jsonl", "a") as f:
+        f.write('{"kind": "train", "ste')  # a half-written record
+    train(cfg, tmp_path / "r", resume=True, progress=False)
+    assert _metrics(tmp_path / "r") == _metrics(full)
+    assert _tb_steps(tmp_path / "r") == _tb_steps(full)  # every tag, env steps and update counts alike
+
+
+def test_resume_of_a_finished_run(tmp_path, capsys):
+    out = tmp_path / "run"
+    first = train(_cfg(tmp_path), out, progress=False)
+    before = (out / "metrics.jsonl").read_text()
+    again = train(_cfg(tmp_path), out, resume=True, progress=True)
+    assert again == json.loads(json.dumps(first)) and (out / "metrics.jsonl").read_text() == before
+    assert "already finished 400 env steps" in capsys.readouterr().out
+    more = train(_cfg(tmp_path, steps=600), out, resume=True, progress=False)
+    assert more["step"] == 600 and (out / "metrics.jsonl").read_text().startswith(before)
+    steps = [r["step"] for r in _metrics(out) if r["kind"] == "train"]
+    assert steps == sorted(set(steps)) and steps[-1] == 600
+
+
+def test_a_run_is_never_overwritten(tmp_path):
+    out = tmp_path / "run"
+    train(_cfg(tmp_path), out, progress=False)
+    (out / "checkpoints" / "state.pt").unlink()  # e.g. a run brought back from a cluster, or cleaned up
+    snapshot = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    with pytest.raises(ConfigError, match=r"already holds a run \(checkpoints/latest.pt, done.json, metrics.jsonl\)"):
+        train(_cfg(tmp_path), out, progress=False)
+    with pytest.raises(ConfigError, match="lacks"):
+        train(_cfg(tmp_path), out, resume=True, progress=False)
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == snapshot
+
+
+def test_resume_before_the_first_checkpoint_starts_over(tmp_path):
+    cfg = _cfg(tmp_path)
+    ref = tmp_path / "ref"
+    train(cfg, ref, progress=False)
+    out = tmp_path / "r"
+    t = Trainer(cfg, out, progress=False)
+    log_window = t._log_window
+
+    def log_then_die():
+        log_window()
+        raise _Killed
+
+    t._log_window = log_then_die
+    with pytest.raises(_Killed):
+        t.run()
+    t.tb.close()
+    t.metrics.close()
+    assert not (out / "checkpoints").exists() and (out / "metrics.jsonl").stat().st_size > 0
+    with pytest.raises(ConfigError, match="differs in train.seed"):
+        train(_cfg(tmp_path, seed=5), out, resume=True, progress=False)
+    train(cfg, out, resume=True, progress=False)
+    assert _metrics(out) == _metrics(ref)
 
 
 def test_expert_buffer_requires_demos(tmp_path):
