@@ -83,28 +83,41 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
     return value
 
 
+def _at(where: str, text: str) -> str:
+    """``text`` located at ``where``: 'config.train: ...', or 'FILE: ...' at a file's top level."""
+    return f"{where} {text}" if where.endswith(":") else f"{where}: {text}"
+
+
+def _key(where: str, name: str) -> str:
+    """The path of key ``name`` inside ``where``: 'config.train.steps', or 'FILE: train'."""
+    return f"{where} {name}" if where.endswith(":") else f"{where}.{name}"
+
+
 def from_dict(cls: type, data: dict, where: str = "config") -> Any:
-    """Build dataclass ``cls`` from ``data``; refuse unknown keys; fill missing keys by default."""
+    """Build dataclass ``cls`` from ``data``; refuse unknown keys; fill missing keys by default.
+
+    ``where`` names ``data`` in error messages: a key path ('config', 'config.env.sim') or, ending
+    in ':', a file's top level ('runs/a.yaml:' gives 'runs/a.yaml: train.steps: ...')."""
     if not isinstance(data, dict):
-        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+        raise ConfigError(_at(where, f"expected a mapping, got {type(data).__name__}"))
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - names)
     if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {unknown}; expected some of {sorted(names)}")
+        raise ConfigError(_at(where, f"unknown key(s) {unknown}; expected some of {sorted(names)}"))
     kwargs = {}
     for f in dataclasses.fields(cls):
         if f.name in data:
-            kwargs[f.name] = _coerce(data[f.name], hints[f.name], f"{where}.{f.name}")
+            kwargs[f.name] = _coerce(data[f.name], hints[f.name], _key(where, f.name))
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-            raise ConfigError(f"{where}: missing required key '{f.name}'")
+            raise ConfigError(_at(where, f"missing required key '{f.name}'"))
     obj = cls(**kwargs)
     check = getattr(obj, "validate", None)
     if check is not None:
         try:
             check()
         except ValueError as e:
-            raise ConfigError(f"{where}: {e}") from None
+            raise ConfigError(_at(where, str(e))) from None
     return obj
 
 
@@ -359,4 +372,4 @@ def load_config(path: str | Path | None = None, overrides: dict | None = None) -
     data = read_config_yaml(path) if path is not None else {}
     if overrides:
         data = deep_update(data, overrides)
-    return from_dict(Config, data, where=str(path) if path is not None else "config")
+    return from_dict(Config, data, where=f"{path}:" if path is not None else "config")

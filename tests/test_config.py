@@ -1,3 +1,5 @@
+import re
+
 import pytest
 
 from expertnav.config import Config, ConfigError, load_config, to_dict
@@ -59,3 +61,19 @@ def test_base_file_is_merged_underneath(tmp_path):
     (tmp_path / "loop.yaml").write_text("base: loop.yaml\n")
     with pytest.raises(ConfigError, match="includes itself"):
         load_config(tmp_path / "loop.yaml")
+
+
+def test_error_location_is_file_then_key_path(tmp_path):
+    p = tmp_path / "unk.yaml"
+    p.write_text("train: {steps: many}\n")
+    with pytest.raises(ConfigError) as e:
+        load_config(p)
+    assert str(e.value) == f"{p}: train.steps: expected an integer, got 'many'"  # not 'unk.yaml.train.steps'
+    p.write_text("trian: {}\n")
+    with pytest.raises(ConfigError, match=rf"^{re.escape(str(p))}: unknown key\(s\) \['trian'\]"):
+        load_config(p)
+    p.write_text("agent: {algo: ppo}\n")
+    with pytest.raises(ConfigError, match=rf"^{re.escape(str(p))}: agent: algo must be"):
+        load_config(p)
+    with pytest.raises(ConfigError, match=r"^config\.train\.steps: expected an integer"):
+        load_config(None, {"train": {"steps": "many"}})
