@@ -7,6 +7,8 @@ returns a :class:`Config`; unknown keys and wrong types are refused, never ignor
 from __future__ import annotations
 
 import dataclasses
+import math
+import re
 import types
 import typing
 from pathlib import Path
@@ -159,6 +161,13 @@ def deep_update(base: dict, override: dict) -> dict:
     return out
 
 
+def _require(ok: bool, name: str, rule: str, value: Any) -> None:
+    """The error of a ``validate`` method: field ``name`` breaks ``rule`` unless ``ok``. Write
+    ``ok`` as the rule itself (``x > 0``, not ``not x <= 0``), so that NaN breaks it too."""
+    if not ok:
+        raise ValueError(f"{name} must be {rule}, got {value!r}")
+
+
 # ---------------------------------------------------------------------------------------------
 # The sections. Each field's docstring is the string literal right below it.
 
@@ -183,8 +192,9 @@ class SimConfig:
             raise ValueError(f"lidar_mode must be '2d' or '3d', got {self.lidar_mode!r}")
         if self.backend not in ("numba", "numpy"):
             raise ValueError(f"backend must be 'numba' or 'numpy', got {self.backend!r}")
-        if self.lidar_noise < 0 or self.mount_height <= 0 or self.max_steps <= 0:
-            raise ValueError("lidar_noise >= 0, mount_height > 0 and max_steps > 0 are required")
+        _require(0 <= self.lidar_noise < math.inf, "lidar_noise", "finite and >= 0", self.lidar_noise)
+        _require(0 < self.mount_height < math.inf, "mount_height", "finite and > 0", self.mount_height)
+        _require(self.max_steps >= 1, "max_steps", ">= 1", self.max_steps)
 
 
 @dataclasses.dataclass
@@ -199,6 +209,13 @@ class EnvConfig:
     """Start-goal distance range, m; None takes the world's own spawn.goal_distance."""
     sim: SimConfig = dataclasses.field(default_factory=SimConfig)
     """Simulator settings."""
+
+    def validate(self) -> None:
+        _require(self.num_envs >= 1, "num_envs", ">= 1", self.num_envs)
+        if self.goal_distance is not None:
+            lo, hi = self.goal_distance
+            _require(0 <= lo <= hi < math.inf and hi > 0, "goal_distance",
+                     "[min, max] with 0 <= min <= max, max > 0 (m)", list(self.goal_distance))
 
 
 @dataclasses.dataclass
@@ -248,7 +265,7 @@ class AgentConfig:
     scale_inputs: bool = True
     """Scale observations inside the network (lidar / 10, delta / 10, theta / pi)."""
     device: str = "cpu"
-    """'cpu' or 'cuda'."""
+    """'cpu' or 'cuda' (or 'cuda:N', GPU number N)."""
     parallel_threads: int = 2
     """CPU threads (at most this many, at most the cores there are) for the parts of an update
     whose result does not depend on the thread count: the Adam steps and the soft target update
@@ -262,6 +279,17 @@ class AgentConfig:
             raise ValueError(f"parallel_threads must be >= 1, got {self.parallel_threads}")
         if self.algo not in ("td3", "ddpg"):
             raise ValueError(f"algo must be 'td3' or 'ddpg', got {self.algo!r}")
+        for name in ("actor_lr", "critic_lr"):
+            lr = getattr(self, name)
+            _require(0 < lr < math.inf, name, "finite and > 0", lr)
+        _require(0 < self.discount <= 1, "discount", "in (0, 1]", self.discount)
+        _require(0 < self.tau <= 1, "tau", "in (0, 1]", self.tau)
+        for name in ("policy_noise", "noise_clip"):
+            x = getattr(self, name)
+            _require(0 <= x < math.inf, name, "finite and >= 0", x)
+        _require(self.policy_delay >= 1, "policy_delay", ">= 1", self.policy_delay)
+        _require(re.fullmatch(r"cpu|cuda(:\d+)?", self.device) is not None, "device",
+                 "'cpu', 'cuda' or 'cuda:N'", self.device)
 
 
 @dataclasses.dataclass
@@ -283,6 +311,14 @@ class BufferConfig:
     def validate(self) -> None:
         if self.n_step < 1:
             raise ValueError(f"n_step must be >= 1, got {self.n_step}")
+        _require(self.capacity >= 1, "capacity", ">= 1", self.capacity)
+        _require(self.h_batch >= 0, "h_batch", ">= 0", self.h_batch)
+        _require(self.e_batch >= 0, "e_batch", ">= 0", self.e_batch)
+        if self.h_batch + self.e_batch < 1:
+            raise ValueError("h_batch + e_batch must be >= 1 (the batch of an update), got 0")
+        if self.capacity < self.h_batch:  # training updates once H holds h_batch transitions
+            raise ValueError(f"capacity must be >= h_batch, got capacity {self.capacity} < h_batch "
+                             f"{self.h_batch}: H could never fill a batch, so training would make no update")
 
 
 @dataclasses.dataclass
@@ -309,7 +345,7 @@ class TrainConfig:
     log_every: int = 1_000
     """Environment steps between metrics.jsonl records."""
     checkpoint_every: int = 20_000
-    """Environment steps between checkpoints."""
+    """Environment steps between checkpoints (0: only the one at the end of the run)."""
     curriculum_steps: int = 0
     """Environment steps over which the goal-distance range widens from ``curriculum_start`` to
     the env's range (the author's code widens the goal range as training goes); 0: off."""
@@ -318,7 +354,7 @@ class TrainConfig:
     eval_every: int = 0
     """Environment steps between evaluations on fixed pairs during training (0: none)."""
     eval_episodes: int = 100
-    """Start/goal pairs of each evaluation."""
+    """Start/goal pairs of each evaluation (the run always ends with one)."""
     eval_seed: int = 12345
     """Seed of the evaluation pairs (fixed across methods and training seeds)."""
     select_best: bool = True
@@ -333,8 +369,21 @@ class TrainConfig:
     def validate(self) -> None:
         if self.warmup_policy not in ("random", "go_to_goal"):
             raise ValueError(f"warmup_policy must be 'random' or 'go_to_goal', got {self.warmup_policy!r}")
-        if self.steps <= 0 or self.updates_per_step < 0 or self.log_every <= 0:
-            raise ValueError("steps > 0, updates_per_step >= 0 and log_every > 0 are required")
+        _require(self.steps >= 1, "steps", ">= 1", self.steps)
+        _require(0 <= self.updates_per_step < math.inf, "updates_per_step", "finite and >= 0",
+                 self.updates_per_step)
+        _require(self.log_every >= 1, "log_every", ">= 1", self.log_every)
+        for name in ("seed", "eval_seed", "val_seed"):  # numpy and gymnasium refuse negative seeds
+            _require(getattr(self, name) >= 0, name, ">= 0", getattr(self, name))
+        for name in ("warmup_steps", "expl_noise_decay_steps", "curriculum_steps"):
+            _require(getattr(self, name) >= 0, name, ">= 0", getattr(self, name))
+        for name in ("expl_noise_start", "expl_noise_end"):
+            x = getattr(self, name)
+            _require(0 <= x < math.inf, name, "finite and >= 0 (a std)", x)
+        _require(self.checkpoint_every >= 0, "checkpoint_every", ">= 0 (0: only at the end)", self.checkpoint_every)
+        _require(self.eval_every >= 0, "eval_every", ">= 0 (0: none during training)", self.eval_every)
+        _require(self.eval_episodes >= 1, "eval_episodes", ">= 1", self.eval_episodes)
+        _require(self.threads >= 1, "threads", ">= 1", self.threads)
         lo, hi = self.curriculum_start
         if not 0 <= lo <= hi:
             raise ValueError("curriculum_start must be [min, max] with 0 <= min <= max, "
