@@ -30,7 +30,7 @@ from torch.utils._python_dispatch import TorchDispatchMode
 
 from expertnav.agents import make_agent, networks
 from expertnav.agents.td3 import OffPolicyAgent
-from expertnav.bench.train import BATCH, _ours, _sampler, _sb3, _take_turns, updates_per_env_step
+from expertnav.bench.train import BATCH, _ours, _sampler, _sb3, _take_turns, check_counts, updates_per_env_step
 from expertnav.config import AgentConfig
 
 #: products of the 800 x 600 layers' size (42 x 800 x 600 multiply-adds) per TD3 update at policy
@@ -149,7 +149,8 @@ def run_ceiling_bench(updates: int = 400, warmup: int = 50, chunk: int = 10, inc
     flush-denormal on: ``ms_per_update`` of ours, SB3 (None without it) and ours shrunk, timed in
     turns; ``floor_ms`` and its parts; ``product_gflops`` (the big products' rates);
     ``products_per_update`` (counted, :func:`products_per_update`); ``ratio_to_sb3`` (measured),
-    ``max_ratio_to_sb3`` and ``in_situ_loss_ms``."""
+    ``max_ratio_to_sb3`` and ``in_situ_loss_ms``. Every count but ``warmup`` must be >= 1 (ValueError)."""
+    check_counts(updates=updates, warmup=warmup, chunk=chunk, product_calls=product_calls, repeats=repeats)
     threads, denormal = torch.get_num_threads(), torch.set_flush_denormal(True)
     torch.set_num_threads(1)
     try:

@@ -239,6 +239,15 @@ def _on_threads(run: Callable[[int], None], n: int) -> Callable[[int], None]:
     return run_n
 
 
+def check_counts(**counts: int) -> None:
+    """Refuse a bench's count arguments that would divide by zero or never end: ``warmup`` may be
+    0, every other count (``updates``, ``chunk``, ...) must be >= 1."""
+    for name, n in counts.items():
+        least = 0 if name == "warmup" else 1
+        if not n >= least:
+            raise ValueError(f"{name} must be >= {least}, got {n!r}")
+
+
 def _take_turns(runners: dict[str, Callable[[int], None]], updates: int, chunk: int) -> dict[str, float]:
     """Run every learner for ``updates`` updates, in turns of ``chunk``; their updates per second."""
     elapsed = dict.fromkeys(runners, 0.0)
@@ -264,8 +273,9 @@ def run_train_bench(updates: int = 400, include_sb3: bool = True, warmup: int = 
     SB3): timed after the others, in turns with ours alone, so that it leaves their turns as they were;
     ``"at_defaults": {"sb3_threads", "ours_updates_per_s", "sb3_updates_per_s", "ratio_to_sb3"}`` (None
     without SB3 or on one core): ``parallel`` against SB3 on the thread count torch had at the call,
-    timed last, in turns with each other alone.
+    timed last, in turns with each other alone. ``updates`` and ``chunk`` must be >= 1 (ValueError).
     """
+    check_counts(updates=updates, warmup=warmup, chunk=chunk)
     threads, denormal = torch.get_num_threads(), torch.set_flush_denormal(True)
     torch.set_num_threads(1)
     try:

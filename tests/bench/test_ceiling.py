@@ -65,3 +65,12 @@ def test_product_timing_leaves_the_global_rng_alone():
     torch.manual_seed(5)
     product_ms(calls=1, repeats=1)
     assert torch.equal(torch.rand(3), expected)
+
+
+@pytest.mark.parametrize("kwargs, name", [({"updates": 0}, "updates"), ({"updates": -3}, "updates"),
+                                          ({"chunk": 0}, "chunk"), ({"warmup": -1}, "warmup"),
+                                          ({"product_calls": 0}, "product_calls"), ({"repeats": 0}, "repeats")])
+def test_ceiling_bench_refuses_counts_that_divide_by_zero(kwargs, name):
+    with pytest.raises(ValueError, match=rf"^{name} must be >= "):  # was ZeroDivisionError (or no end)
+        run_ceiling_bench(**{"updates": 2, "warmup": 1, "include_sb3": False, "product_calls": 1, "repeats": 1,
+                             **kwargs})

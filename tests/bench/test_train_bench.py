@@ -83,3 +83,10 @@ def test_sb3_same_networks_runs_the_paper_networks():
 def test_ours_runs_in_the_trainers_groups():
     recipe = load_config(CONFIG_DIR / "recipe.yaml")
     assert updates_per_env_step() == recipe.env.num_envs * recipe.train.updates_per_step == 4
+
+
+@pytest.mark.parametrize("kwargs, name", [({"updates": 0}, "updates"), ({"updates": -1}, "updates"),
+                                          ({"chunk": 0}, "chunk"), ({"warmup": -1}, "warmup")])
+def test_train_bench_refuses_counts_that_divide_by_zero(kwargs, name):
+    with pytest.raises(ValueError, match=rf"^{name} must be >= "):  # was ZeroDivisionError (or no end)
+        run_train_bench(**{"updates": 2, "warmup": 1, "include_sb3": False, **kwargs})
