@@ -15,6 +15,16 @@ def _floats(text: str) -> tuple[float, ...]:
         raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
 
 
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return n
+
+
 # ----------------------------------------------------------------------------- handlers
 def _run(a):
     from expertnav.pipeline import main_job
@@ -161,12 +171,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(fn=_bench_sim)
     s = b.add_parser("train", help="updates/s at batch 42: ours, naive PyTorch, SB3")
     s.add_argument("--json", action="store_true")
-    s.add_argument("--updates", type=int, default=400)
+    s.add_argument("--updates", type=_positive_int, default=400)
     s.add_argument("--no-sb3", action="store_true")
     s.set_defaults(fn=_bench_train)
     s = b.add_parser("ceiling", help="the fastest one-thread update these networks allow here, against SB3")
     s.add_argument("--json", action="store_true")
-    s.add_argument("--updates", type=int, default=400)
+    s.add_argument("--updates", type=_positive_int, default=400)
     s.add_argument("--no-sb3", action="store_true")
     s.set_defaults(fn=_bench_ceiling)
 

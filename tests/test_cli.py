@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 import yaml
 
 from expertnav.cli import main
@@ -60,3 +61,13 @@ def test_bench_ceiling_prints_one_json_object(capsys):
     out = json.loads(capsys.readouterr().out)
     assert out["updates"] == 2 and out["products_per_update"]["big"] == 11
     assert out["ms_per_update"]["ours"] > 0 and out["max_ratio_to_sb3"] is None
+
+
+@pytest.mark.parametrize("bench", ["train", "ceiling"])
+@pytest.mark.parametrize("updates", ["0", "-4", "many"])
+def test_bench_refuses_non_positive_updates(bench, updates, capsys):
+    with pytest.raises(SystemExit) as e:  # argparse's error, before any timing (was ZeroDivisionError)
+        main(["bench", bench, "--updates", updates, "--no-sb3", "--json"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert f"argument --updates: expected a positive integer, got '{updates}'" in err and "Traceback" not in err
