@@ -47,16 +47,16 @@ def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, 
     """
     if expert != "scripted":
         raise ValueError(f"unknown expert {expert!r}; only 'scripted' is available (humans use 'demos teleop')")
-    if n < 0:
-        raise ValueError(f"n must be >= 0, got {n}")
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    w = load_world(world)
     stale = sorted(p.name for p in out.glob("demo_*.json") if (m := _DEMO_RE.match(p.name)) and int(m.group(1)) >= n)
     if stale:
         raise FileExistsError(f"{out} already holds {len(stale)} demonstration file(s) beyond this run's {n} "
                               f"({stale[0]}, ...); use an empty folder")
-    t0 = time.perf_counter()
-    w = load_world(world)
+    out.mkdir(parents=True, exist_ok=True)
     sim = BatchSim(w, num_envs=1)
     drv = ScriptedExpert(w, params, cache=MapCache())
     max_attempts = max_attempts if max_attempts is not None else 3 * n + 20

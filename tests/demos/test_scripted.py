@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from expertnav.cli import main
 from expertnav.constants import ETA_DELTA
 from expertnav.demos import load_demo, load_demo_dir
 from expertnav.demos.collect import collect
@@ -88,6 +89,28 @@ def test_collect_prints_counts_and_refuses_stale_files(tmp_path, capsys):
     assert "dropped" in text and "mean v" in text and "0.59" in text and "0.52" in text
     with pytest.raises(FileExistsError):
         collect(n=1, seed=0, out=tmp_path, progress=False)
+
+
+def test_collect_checks_its_arguments_before_creating_the_folder(tmp_path, capsys):
+    out = tmp_path / "new"
+    with pytest.raises(ValueError, match="no world named 'nope'"):
+        collect(world="nope", n=1, out=out, progress=False)
+    with pytest.raises(ValueError, match="unknown expert"):
+        collect(expert="human", n=1, out=out, progress=False)
+    assert main(["demos", "collect", "--world", "nope", "--n", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("expertnav: error:") and "no world named 'nope'" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_collect_refuses_fewer_than_one_file(tmp_path, capsys):
+    out = tmp_path / "new"
+    for n in (0, -3):
+        with pytest.raises(ValueError, match=rf"n must be >= 1, got {n}"):
+            collect(n=n, out=out, progress=False)
+    assert main(["demos", "collect", "--n", "0", "--out", str(out)]) == 2
+    assert "n must be >= 1, got 0" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_collision_and_timeout_are_not_kept(tmp_path):
