@@ -64,7 +64,7 @@ def _bench_ceiling(a):
 def _demos_collect(a):
     from expertnav.demos.collect import collect
 
-    collect(expert=a.expert, world=a.world, n=a.n, seed=a.seed, out=a.out)
+    collect(expert=a.expert, world=a.world, n=a.n, seed=a.seed, out=a.out, overwrite=a.overwrite)
 
 
 def _demos_stats(a):
@@ -177,6 +177,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--n", type=int, default=160)
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", required=True)
+    s.add_argument("--overwrite", action="store_true",
+                   help="replace an earlier run's demo_0000.json .. in OUT (default: refuse *.json files there)")
     s.set_defaults(fn=_demos_collect)
     s = d.add_parser("stats", help="counts and a PNG of all trajectories")
     s.add_argument("dir")

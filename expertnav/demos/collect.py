@@ -6,12 +6,12 @@ which fixes the movers' layout, the start pose, the goal (drawn at the world's
 is seeded from the same number. So a folder is deterministic for a seed, and each file's header
 seed reproduces its episode (``BatchSim.reset(seeds=[world_seed])``). Only trajectories that
 reach the goal are written (``demo_0000.json``, ...); collisions and timeouts are dropped and
-counted.
+counted. A folder that already holds ``*.json`` files is refused unless ``overwrite`` (then only
+this run's own names may be replaced): collect never destroys a teleop demo nor mixes two sets.
 """
 
 from __future__ import annotations
 
-import re
 import time
 from pathlib import Path
 from typing import Optional
@@ -27,7 +27,6 @@ from expertnav.worlds import load_world
 #: The paper's human expert (Table 5 "Expert" column; 160 files, 6448 samples in section 5.2).
 PAPER_EXPERT = {"files": 160, "samples": 6448, "mean_v": 0.59, "mean_abs_w": 0.52}
 SEED_STRIDE = 100_000
-_DEMO_RE = re.compile(r"^demo_(\d+)\.json$")
 
 
 def demo_name(i: int) -> str:
@@ -35,15 +34,43 @@ def demo_name(i: int) -> str:
     return f"demo_{i:04d}.json"
 
 
+def _names(names: list[str]) -> str:
+    return ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
+
+
+def check_out(out: Path, n: int, overwrite: bool = False) -> None:
+    """Refuse an ``out`` where collecting ``n`` files would replace demonstrations without
+    ``overwrite``, or leave others beside the new ones (see :func:`collect`)."""
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"{out} exists and is not a folder")
+    held = sorted(p.name for p in out.glob("*.json") if p.is_file()) if out.exists() else []
+    if not held:
+        return
+    mine = {demo_name(i) for i in range(n)}
+    kept = [name for name in held if name not in mine]  # what this run would not replace
+    if overwrite and not kept:
+        return
+    if not overwrite:
+        hint = "collect into a new folder" + ("" if kept else ", or pass --overwrite to replace them")
+    else:
+        hint = (f"{len(kept)} of them ({_names(kept)}) would stay beside the new files (collect never "
+                "deletes); collect into a new folder or remove them")
+    raise FileExistsError(f"{out} already holds {len(held)} demonstration file(s) ({_names(held)}); {hint}")
+
+
 def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, seed: int = 0,
             out: str | Path = "demos", params: Optional[ExpertParams] = None, progress: bool = True,
-            max_attempts: Optional[int] = None, verbose: bool = True) -> dict:
-    """Write ``n`` kept trajectories of the scripted expert to ``out`` and return the stats:
+            max_attempts: Optional[int] = None, verbose: bool = True, overwrite: bool = False) -> dict:
+    """Write ``n`` (>= 1) kept trajectories of the scripted expert to ``out`` and return the stats:
     files, samples, mean_len (samples per file), mean_v (m/s), mean_abs_w (rad/s), sd_v, sd_abs_w,
     dropped (with ``drop_reasons``), attempts, seconds, paper (the paper's numbers), paths.
 
-    Existing ``demo_NNNN.json`` with N < n are overwritten; a folder holding other demo files
-    (from a bigger earlier run) is refused, so that two runs never mix.
+    The arguments, the world and ``out`` are checked before anything is created. ``out`` must hold
+    no demonstration files (``*.json``, what ``load_demo_dir`` loads): a human's teleop demos
+    have the same names (``demo_0000.json``, ...), so collecting into their folder is refused
+    rather than replacing them. ``overwrite=True`` (``--overwrite``) replaces ``demo_0000.json``
+    .. ``demo_{n-1}`` of an earlier run; files that this run would not replace (a bigger run's,
+    any other ``*.json``) are refused even so, because collect never deletes and two sets would mix.
     """
     if expert != "scripted":
         raise ValueError(f"unknown expert {expert!r}; only 'scripted' is available (humans use 'demos teleop')")
@@ -52,10 +79,7 @@ def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, 
     out = Path(out)
     t0 = time.perf_counter()
     w = load_world(world)
-    stale = sorted(p.name for p in out.glob("demo_*.json") if (m := _DEMO_RE.match(p.name)) and int(m.group(1)) >= n)
-    if stale:
-        raise FileExistsError(f"{out} already holds {len(stale)} demonstration file(s) beyond this run's {n} "
-                              f"({stale[0]}, ...); use an empty folder")
+    check_out(out, n, overwrite)
     out.mkdir(parents=True, exist_ok=True)
     sim = BatchSim(w, num_envs=1)
     drv = ScriptedExpert(w, params, cache=MapCache())

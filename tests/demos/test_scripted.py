@@ -1,6 +1,7 @@
 """Scripted expert + recorder + collect: files, the final sample, exact kinematics, determinism."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -89,6 +90,41 @@ def test_collect_prints_counts_and_refuses_stale_files(tmp_path, capsys):
     assert "dropped" in text and "mean v" in text and "0.59" in text and "0.52" in text
     with pytest.raises(FileExistsError):
         collect(n=1, seed=0, out=tmp_path, progress=False)
+    with pytest.raises(FileExistsError, match="demo_0001.json"):  # would stay and mix: refused even so
+        collect(n=1, seed=0, out=tmp_path, progress=False, overwrite=True)
+
+
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+@pytest.mark.parametrize("name", ["demo_0000.json", "notes.json"])
+def test_collect_never_replaces_existing_files(tmp_path, capsys, name):
+    """A teleop demo uses the same names (demo_0000.json): collecting into its folder is refused, untouched."""
+    (tmp_path / name).write_text('{"source": "keyboard"}\n')
+    (tmp_path / "coefficients.yaml").write_text("files: 1\n")
+    before = _snapshot(tmp_path)
+    held = rf"{re.escape(str(tmp_path))} already holds 1 demonstration file.*{name}.*new folder"
+    with pytest.raises(FileExistsError, match=held):
+        collect(n=1, seed=7, out=tmp_path, progress=False, verbose=False)
+    assert main(["demos", "collect", "--n", "1", "--seed", "7", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("expertnav: error:") and str(tmp_path) in err and "Traceback" not in err
+    assert ("--overwrite" in err) == (name == "demo_0000.json")  # other files would stay: no use for it
+    assert _snapshot(tmp_path) == before
+
+
+def test_collect_overwrite_replaces_only_when_asked(tmp_path):
+    (tmp_path / "demo_0000.json").write_text("old\n")
+    (tmp_path / "trajectories.png").write_bytes(b"png")  # not a demonstration: no reason to refuse
+    stats = collect(n=1, seed=0, out=tmp_path, progress=False, verbose=False, overwrite=True)
+    assert stats["files"] == 1 and load_demo(tmp_path / "demo_0000.json").source == "scripted"
+    assert (tmp_path / "trajectories.png").read_bytes() == b"png"
+    ok = tmp_path / "ok"
+    (ok / "sub").mkdir(parents=True)
+    (ok / "sub" / "demo_0000.json").write_text("elsewhere\n")  # subfolders are not loaded: not in the way
+    collect(n=1, seed=0, out=ok, progress=False, verbose=False)
+    assert (ok / "demo_0000.json").read_text() == (tmp_path / "demo_0000.json").read_text()
 
 
 def test_collect_checks_its_arguments_before_creating_the_folder(tmp_path, capsys):
