@@ -19,6 +19,7 @@ the `rosbags <https://gitlab.com/ternaris/rosbags>`_ package (no ROS install nee
 
 from __future__ import annotations
 
+import contextlib
 import math
 from pathlib import Path
 from typing import Optional, Sequence
@@ -43,12 +44,53 @@ def _twist(msg):
     return msg.twist if hasattr(msg, "twist") and not hasattr(msg, "linear") else msg
 
 
+def _unreadable(bag: Path, reason: str | BaseException) -> DemoError:
+    """The one error for a path that exists but cannot be read as a bag (corrupt, truncated, not a bag)."""
+    if isinstance(reason, BaseException):  # rosbags' messages say it; name the type of any other error
+        text = str(reason).strip()
+        if not text or not type(reason).__module__.startswith("rosbags"):
+            text = f"{type(reason).__name__}: {text}".rstrip(": ")
+        reason = text
+    return DemoError(f"{bag}: not a readable ROS 1 or ROS 2 bag: {reason}", path=bag)
+
+
+def _open_reader(bag: Path, store):
+    """An open rosbags ``AnyReader`` on ``bag``; what it raises on a bad file becomes :func:`_unreadable`."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import get_typestore
+
+    if bag.is_dir() and not (bag / "metadata.yaml").is_file():
+        raise _unreadable(bag, "a ROS 2 bag folder holds a metadata.yaml, and this folder has none")
+    try:
+        reader = AnyReader([bag], default_typestore=get_typestore(store))
+        reader.open()
+    except Exception as e:  # rosbags' own errors, and struct / sqlite / decoding / OS errors from its readers
+        raise _unreadable(bag, e) from e
+    return reader
+
+
+def _messages(reader, conns, bag: Path):
+    """(connection, record time ns, message) of ``conns``; a damaged record becomes :func:`_unreadable`."""
+    it = reader.messages(connections=conns)
+    while True:
+        try:
+            item = next(it, None)
+            if item is None:
+                return
+            conn, t_ns, raw = item
+            msg = reader.deserialize(raw, conn.msgtype)
+        except Exception as e:
+            raise _unreadable(bag, e) from e
+        yield conn, t_ns, msg
+
+
 def read_bag(bag: str | Path, scan_topic: str = "/scan", odom_topic: str = "/odom",
              cmd_topic: str = "/cmd_vel") -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Read the three topics: ``{"scan": (t_ns (S,), scans (S,180)), "odom": (t_ns, (O,3) x y yaw),
-    "cmd": (t_ns, (C,2) v w)}`` sorted by record time. Raises DemoError for missing topics."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
+    "cmd": (t_ns, (C,2) v w)}`` sorted by record time. Raises FileNotFoundError for a missing path,
+    DemoError for a file or folder that is not a readable bag ("not a readable ROS 1 or ROS 2 bag:
+    ...": corrupt, truncated, an empty folder) and for missing topics."""
+    from rosbags.typesys import Stores
 
     bag = Path(bag)
     if not bag.exists():
@@ -56,16 +98,15 @@ def read_bag(bag: str | Path, scan_topic: str = "/scan", odom_topic: str = "/odo
     store = Stores.ROS1_NOETIC if bag.suffix == ".bag" else Stores.ROS2_HUMBLE
     topics = {"scan": scan_topic, "odom": odom_topic, "cmd": cmd_topic}
     data: dict[str, tuple[list, list]] = {k: ([], []) for k in topics}
-    with AnyReader([bag], default_typestore=get_typestore(store)) as reader:
+    with contextlib.closing(_open_reader(bag, store)) as reader:
         present = {c.topic for c in reader.connections}
         missing = [f"{k} topic {t!r}" for k, t in topics.items() if t not in present]
         if missing:
             raise DemoError(f"{bag}: missing {', '.join(missing)}; the bag has {sorted(present)}", path=bag)
         by_topic = {t: k for k, t in topics.items()}
         conns = [c for c in reader.connections if c.topic in by_topic]
-        for conn, t_ns, raw in reader.messages(connections=conns):
+        for conn, t_ns, msg in _messages(reader, conns, bag):
             kind = by_topic[conn.topic]
-            msg = reader.deserialize(raw, conn.msgtype)
             if kind == "scan":
                 try:
                     val = bin_scan(np.asarray(msg.ranges), msg.angle_min, msg.angle_increment,

@@ -185,3 +185,35 @@ def test_goal_option_topics_and_errors(tmp_path):
     with pytest.raises(FileNotFoundError):
         import_bag(tmp_path / "none.bag", out=tmp_path / "x.json")
     assert not (tmp_path / "x.json").exists()
+
+
+def _unreadable(tmp_path):
+    """Paths that exist but are no readable bag: {name: path}."""
+    good = write_ros1(tmp_path / "good.bag").read_bytes()
+    bad = {"garbage.bag": b"this is not a bag" * 40, "empty.bag": b"", "garbage.db3": b"not sqlite" * 40,
+           "garbage.mcap": b"not mcap" * 40, "notes.txt": b"hello", "truncated.bag": good[: len(good) // 2]}
+    mid = bytearray(good)  # a damaged message in the middle: fails while reading, not on opening
+    mid[len(good) // 2: len(good) // 2 + 512] = b"\xff" * 512
+    bad["damaged.bag"] = bytes(mid)
+    out = {}
+    for name, data in bad.items():
+        (tmp_path / name).write_bytes(data)
+        out[name] = tmp_path / name
+    out["empty_folder"] = tmp_path / "empty_folder"
+    out["empty_folder"].mkdir()
+    return out
+
+
+def test_unreadable_bags_are_one_clear_error(tmp_path, capsys):
+    from expertnav.cli import main
+
+    for name, path in _unreadable(tmp_path).items():
+        with pytest.raises(DemoError, match="not a readable ROS 1 or ROS 2 bag") as e:
+            import_bag(path, out=tmp_path / "out")
+        assert str(e.value).startswith(f"{path}: ") and e.value.path == path, name
+        assert main(["demos", "import-bag", str(path), "--out", str(tmp_path / "out")]) == 2, name
+        err = capsys.readouterr().err
+        assert err.startswith(f"expertnav: error: {path}: not a readable ROS 1 or ROS 2 bag"), err
+        assert "Traceback" not in err
+    assert "metadata.yaml" in err  # the empty folder: says what a ROS 2 bag folder lacks
+    assert not (tmp_path / "out").exists()
