@@ -146,8 +146,32 @@ def test_session_discards_collisions_and_continues_numbering(tiny_world, tmp_pat
 def test_auto_backend_without_display(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")  # as tests/conftest.py sets it
     if sys.platform.startswith("linux"):
         assert pick_backend("auto") == "terminal"
+    assert pick_backend("window") == "window"
+
+
+def test_window_backend_without_display_is_refused(monkeypatch, tmp_path, capsys):
+    """Without a display SDL would run an invisible window until killed; a named video driver is a choice."""
+    from expertnav.cli import main
+
+    for var in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    with pytest.raises(RuntimeError, match=r"window backend needs a display.*--backend terminal.*SDL_VIDEODRIVER"):
+        pick_backend("window")
+    assert pick_backend("auto") == "terminal"
+    out = tmp_path / "teleop"
+    assert main(["demos", "teleop", "--backend", "window", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("expertnav: error:") and "needs a display" in err and "Traceback" not in err
+    assert not out.exists()
+    for driver in ("dummy", "offscreen", "kmsdrm"):  # headless on purpose, or a console display
+        monkeypatch.setenv("SDL_VIDEODRIVER", driver)
+        assert pick_backend("window") == "window"
+    monkeypatch.delenv("SDL_VIDEODRIVER")
+    monkeypatch.setenv("WAYLAND_DISPLAY", "wayland-0")
     assert pick_backend("window") == "window"
 
 

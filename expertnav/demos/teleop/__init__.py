@@ -7,7 +7,8 @@
   (arrows / WASD) or a joystick with a dead-man button. Source 'keyboard' or 'joystick'.
 
 ``backend='auto'`` picks the window when a display exists (``DISPLAY`` / ``WAYLAND_DISPLAY``
-set, or macOS / Windows) and pygame imports, else the terminal.
+set, or macOS / Windows) and pygame imports, else the terminal. ``backend='window'`` without a
+display is refused unless ``SDL_VIDEODRIVER`` is set (e.g. ``dummy``: headless on purpose).
 
 Recording is exactly :class:`expertnav.demos.record.Recorder`'s: each sample is the state the
 driver saw and the command executed from it; the last sample's command reached the goal. Each
@@ -47,9 +48,18 @@ def has_display() -> bool:
 
 
 def pick_backend(backend: str = "auto") -> str:
-    """'window' or 'terminal' for ``backend`` ('auto' | 'window' | 'terminal')."""
+    """'window' or 'terminal' for ``backend`` ('auto' | 'window' | 'terminal').
+
+    'window' named without a display is refused (RuntimeError), as 'terminal' is without a TTY:
+    SDL would run an invisible window until killed. A set ``SDL_VIDEODRIVER`` (``dummy`` or
+    ``offscreen`` for a headless run on purpose, as the tests do; ``kmsdrm`` on a console) is the
+    user's choice and is trusted, as in :meth:`expertnav.env.render.Renderer.show`.
+    """
     if backend not in ("auto", "window", "terminal"):
         raise ValueError(f"backend must be 'auto', 'window' or 'terminal', got {backend!r}")
+    if backend == "window" and not has_display() and not os.environ.get("SDL_VIDEODRIVER"):
+        raise RuntimeError("the window backend needs a display (DISPLAY and WAYLAND_DISPLAY are not set); "
+                           "use --backend terminal, or set SDL_VIDEODRIVER=dummy for a headless run")
     if backend != "auto":
         return backend
     if has_display():
