@@ -12,6 +12,7 @@ from expertnav.evaluate.common import (GENERALIZATION_SEED, _load_demos, _torch_
 from expertnav.evaluate.plots import plot_fig4, plot_fig5
 from expertnav.evaluate.scenarios import default_generalization_world, evaluate_scenarios, generalization
 from expertnav.evaluate.tables import table4, table5
+from expertnav.worlds import World, load_world
 
 
 def _fmt(x, spec: str = ".2f") -> str:
@@ -49,6 +50,15 @@ def format_summary(summary: Mapping) -> str:
     return "\n".join(lines)
 
 
+def _check_generalization(world, episodes) -> None:
+    """Refuse a generalization world that does not load (WorldError lists the bundled names) and an
+    episode count below 1 (0 pairs give NaN rates, a negative one an error deep in the simulator)."""
+    if isinstance(episodes, bool) or not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes (generalization pairs) must be a whole number >= 1, got {episodes!r}")
+    if not isinstance(world, World):
+        load_world(world)
+
+
 def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str] = None, episodes: int = 100,
                     coefficients: Optional[Mapping[str, float]] = None, *, train_world: Optional[str] = None,
                     sim_config=None, label: str = "policy", seed: int = GENERALIZATION_SEED,
@@ -62,8 +72,9 @@ def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str
     ``world``: the generalization world (default :func:`default_generalization_world` of
     ``train_world``). ``coefficients``: of the expert-feature reward used for r_ep (default:
     Table 3). ``sim_config``: a SimConfig or its dict (the run's ``env.sim``; max_steps is fixed
-    at 500). ``episodes``: generalization pairs. ``threads``: torch threads while evaluating
-    (None: leave as is).
+    at 500). ``episodes``: generalization pairs (>= 1). ``threads``: torch threads while evaluating
+    (None: leave as is). A world that does not load or ``episodes`` < 1 raise before anything
+    is computed or written.
     """
     with _torch_threads(threads):
         return _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, train_world, sim_config,
@@ -73,6 +84,8 @@ def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str
 def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, train_world, sim_config, label, seed,
                      scenarios, figures, verbose) -> dict:
     fn = as_policy(policy)
+    gen_world = world or default_generalization_world(train_world)
+    _check_generalization(gen_world, episodes)  # before minutes of Tables 4-5 and any file
     demos = _load_demos(demos)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -95,7 +108,6 @@ def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, trai
     scen_public = [{k: v for k, v in s.items() if not k.startswith("_")} for s in scen]
     files["scenarios"] = str(_write_json(scen_public, out / "scenarios.json"))
 
-    gen_world = world or default_generalization_world(train_world)
     gen = generalization(fn, gen_world, episodes=episodes, seed=seed, sim_config=sim_config)
     gen["train_world"] = train_world
     files["generalization"] = str(_write_json(gen, out / "generalization.json"))

@@ -1,10 +1,12 @@
 import json
+import shutil
 
 import numpy as np
 import pytest
 
 from expertnav.controllers import go_to_goal
 from expertnav.evaluate import evaluate_policy, evaluate_run
+from expertnav.worlds import WorldError
 
 from ._policies import actor_policy
 
@@ -54,3 +56,32 @@ def test_evaluate_run_writes_everything(setup):
     assert s2["table4"] == s["table4"]
     assert s2["table5"]["policy"] == s["table5"]["policy"]
     assert s2["generalization"] == s["generalization"]
+
+
+@pytest.mark.parametrize("world, episodes, error, match", [
+    ("atlantis", 2, WorldError, r"no world named 'atlantis'.*expert_hall"),
+    (None, 0, ValueError, "episodes .* >= 1, got 0"),
+    (None, -3, ValueError, "episodes .* >= 1, got -3"),
+    (None, 2.5, ValueError, "episodes .* >= 1, got 2.5"),
+])
+def test_bad_generalization_settings_fail_before_any_file(setup, tmp_path, world, episodes, error, match):
+    """A world that does not load or fewer than 1 pair: refused at once, not after Tables 4-5 are written."""
+    out = tmp_path / "eval"
+    with pytest.raises(error, match=match):
+        evaluate_policy(go_to_goal, setup["demos_dir"], out, world=world, episodes=episodes, figures=False,
+                        verbose=False)
+    assert not out.exists()
+
+
+def test_evaluate_cli_bad_world_writes_nothing(setup, tmp_path, capsys):
+    from expertnav.cli import main
+
+    run = tmp_path / "run"
+    shutil.copytree(setup["run"] / "checkpoints", run / "checkpoints")
+    argv = ["evaluate", str(run), "--demos", str(setup["demos_dir"]), "--episodes", "2"]
+    assert main(argv + ["--world", "atlantis"]) == 2
+    err = capsys.readouterr().err
+    assert "no world named 'atlantis'" in err and "training_arena" in err and "Traceback" not in err
+    assert main(argv[:-1] + ["-3"]) == 2
+    assert "got -3" in capsys.readouterr().err
+    assert not (run / "eval").exists()
