@@ -37,10 +37,22 @@ def _sd(x) -> Optional[float]:
     return _f(x.std()) if x.size else None
 
 
+def _finite(obj: Any) -> Any:
+    """``obj`` with every NaN / inf float (NumPy's too) replaced by None, as :func:`_f` does."""
+    if isinstance(obj, Mapping):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return _f(obj)
+    return obj
+
+
 def _write_json(obj: Any, path: Path) -> Path:
+    """Write ``obj`` as strict JSON (non-finite floats become null; a bare NaN never reaches the file)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    tmp.write_text(json.dumps(_finite(obj), indent=2, allow_nan=False) + "\n")
     tmp.replace(path)
     return path
 
