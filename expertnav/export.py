@@ -16,6 +16,7 @@ scan, pose and goal the way the simulator does.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import hashlib
 import json
@@ -149,7 +150,8 @@ def sidecar(meta: dict, ckpt_path: Optional[Path] = None, onnx_path: Optional[Pa
 def export_onnx(run_dir: str | os.PathLike, onnx_path: str | os.PathLike) -> Path:
     """Export the actor of ``run_dir`` (or of a ``.pt`` checkpoint) to ``onnx_path``; returns it.
 
-    Also writes the sidecar ``onnx_path + ".json"``. Both files are written atomically.
+    Also writes the sidecar ``onnx_path + ".json"``. Both files are written atomically, with the
+    mode a newly created file gets (0o666 less the umask), so other users (a ROS node) can read them.
     """
     ckpt = resolve_checkpoint(run_dir)
     actor, meta = load_actor(ckpt)
@@ -157,9 +159,8 @@ def export_onnx(run_dir: str | os.PathLike, onnx_path: str | os.PathLike) -> Pat
     onnx_path.parent.mkdir(parents=True, exist_ok=True)
     model = ExportedPolicy(actor).eval()
     example = torch.zeros(2, C.OBS_DIM, dtype=torch.float32)
-    fd, tmp = tempfile.mkstemp(prefix=f".{onnx_path.name}.", suffix=".tmp", dir=onnx_path.parent)
-    os.close(fd)
-    try:
+
+    def write_onnx(tmp: str) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
             kw = dict(input_names=[INPUT_NAME], output_names=list(OUTPUT_NAMES), opset_version=OPSET,
@@ -168,20 +169,47 @@ def export_onnx(run_dir: str | os.PathLike, onnx_path: str | os.PathLike) -> Pat
                 torch.onnx.export(model, (example,), tmp, dynamo=False, **kw)
             except TypeError:  # a torch without the dynamo switch
                 torch.onnx.export(model, (example,), tmp, **kw)
-        os.replace(tmp, onnx_path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+
+    _write_atomically(onnx_path, write_onnx)
     side = sidecar(meta, ckpt, onnx_path)
     side["onnx_sha256"] = _sha256(onnx_path)
-    sp = sidecar_path(onnx_path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{sp.name}.", suffix=".tmp", dir=sp.parent)
-    with os.fdopen(fd, "w") as f:
-        json.dump(_jsonable(side), f, indent=2, allow_nan=False)
-        f.write("\n")
-    os.replace(tmp, sp)
+
+    def write_sidecar(tmp: str) -> None:
+        with open(tmp, "w") as f:
+            json.dump(_jsonable(side), f, indent=2, allow_nan=False)
+            f.write("\n")
+
+    _write_atomically(sidecar_path(onnx_path), write_sidecar)
     return onnx_path
+
+
+def _new_file_mode() -> int:
+    """The mode ``open(path, "w")`` gives a new file: 0o666 less the umask (mkstemp's is 0o600)."""
+    umask = os.umask(0o022)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def _write_atomically(path: Path, write) -> None:
+    """``write(tmp)`` to a temp file next to ``path``, give it the mode of a newly created file
+    (:func:`_new_file_mode`, so that a ROS node running as another user can read it) and rename it
+    to ``path``. On error the temp file is removed, and an OSError names ``path``, not the temp file."""
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+        write(tmp)
+        os.chmod(tmp, _new_file_mode())
+        os.replace(tmp, path)
+    except BaseException as e:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+        if isinstance(e, OSError):
+            if e.errno is None:
+                raise OSError(f"cannot write {path}: {e}") from e
+            raise type(e)(e.errno, e.strerror, str(path)) from e
+        raise
 
 
 def _jsonable(o: Any) -> Any:

@@ -2,6 +2,8 @@
 
 import json
 import math
+import os
+import stat
 
 import numpy as np
 import pytest
@@ -160,3 +162,35 @@ def test_plain_trainer_checkpoint_exports(tmp_path):
     a = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"]).run(["action"], {"obs": obs})[0]
     with torch.no_grad():
         np.testing.assert_allclose(a, actor(torch.from_numpy(obs)).numpy(), atol=1e-5)
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027])
+def test_exported_files_get_the_umask_mode(run_dir, tmp_path, umask):
+    """Not mkstemp's 0600: a ROS node running as another user must be able to read the policy."""
+    from expertnav.export import export_onnx, sidecar_path
+
+    old = os.umask(umask)
+    try:
+        out = export_onnx(run_dir, tmp_path / "p.onnx")
+    finally:
+        os.umask(old)
+    for f in (out, sidecar_path(out)):
+        assert stat.S_IMODE(f.stat().st_mode) == 0o666 & ~umask, f
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.onnx", "p.onnx.json"]  # no temp file left
+
+
+def test_unwritable_destination_is_named(run_dir, tmp_path, capsys):
+    """The error names the file the user asked for, not the internal temp file (which is removed)."""
+    from expertnav.cli import main
+    from expertnav.export import export_onnx
+
+    dest = tmp_path / "taken.onnx"
+    dest.mkdir()  # a folder in the way: the rename fails
+    with pytest.raises(IsADirectoryError) as e:
+        export_onnx(run_dir, dest)
+    assert e.value.filename == str(dest) and ".tmp" not in str(e.value) and str(dest) in str(e.value)
+    assert [p.name for p in tmp_path.iterdir()] == ["taken.onnx"]
+    if os.path.isdir("/proc/self"):  # no file can be created in /proc, not even by root
+        assert main(["export", str(run_dir), "--onnx", "/proc/p.onnx"]) == 2
+        err = capsys.readouterr().err
+        assert "'/proc/p.onnx'" in err and ".tmp" not in err and "Traceback" not in err
