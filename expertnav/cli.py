@@ -125,6 +125,9 @@ def _ros_run(a):
         run_node(policy=a.policy, rate=a.rate, stale_s=a.stale)
     except ImportError as e:  # no rospy: say how to install it instead of a traceback
         raise SystemExit(f"expertnav: error: {e}") from None
+    except KeyboardInterrupt as e:  # Ctrl-C, also while rospy waits for a master: say why, in one line
+        print(f"expertnav: interrupted{f': {e}' if str(e) else ''}", file=sys.stderr)
+        raise SystemExit(130) from None
 
 
 # ----------------------------------------------------------------------------- parser

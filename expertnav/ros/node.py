@@ -24,6 +24,7 @@ the venv. Run a master first (``roscore``, or ``rosmaster --core``) and set ``RO
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 from expertnav.ros.controller import ControlOutput, Controller
@@ -53,8 +54,36 @@ def goal_fields(msg: Any) -> dict:
 
 
 # ----------------------------------------------------------------------------- the node
+def _master_uri() -> str:
+    try:
+        import rosgraph
+
+        return rosgraph.get_master_uri()
+    except Exception:  # rosgraph comes with rospy; never let the error message fail
+        return os.environ.get("ROS_MASTER_URI", "http://localhost:11311")
+
+
+def _init_node(rospy: Any, node_name: str) -> None:
+    """``rospy.init_node``, whose failures become one-line errors. Without a master it waits (rospy
+    prints "Unable to register with master node") until Ctrl-C, and then raises ROSInitException:
+    that becomes ``rospy.ROSInterruptException`` (a KeyboardInterrupt) naming the master, any other
+    ROS error a RuntimeError."""
+    try:
+        rospy.init_node(node_name)
+    except rospy.ROSException as e:
+        master = _master_uri()
+        if rospy.is_shutdown():  # Ctrl-C (or SIGTERM) while waiting for the master
+            raise rospy.ROSInterruptException(
+                f"no ROS master answered at {master}; start one (roscore, or rosmaster --core) "
+                f"or point ROS_MASTER_URI at it") from None
+        raise RuntimeError(f"the ROS node did not start: {e} (ROS master: {master})") from None
+
+
 def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: str = "expertnav") -> None:
-    """Run the node until ROS shuts down. ``policy``: a path or an :class:`expertnav.runtime.Policy`."""
+    """Run the node until ROS shuts down. ``policy``: a path or an :class:`expertnav.runtime.Policy`.
+
+    With no master it waits for one; Ctrl-C then raises ``rospy.ROSInterruptException`` (a
+    KeyboardInterrupt) naming the master URI (see :func:`_init_node`)."""
     from expertnav.ros import import_rospy
     from expertnav.runtime import Policy
 
@@ -68,7 +97,7 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
 
     pol = policy if isinstance(policy, Policy) else Policy(policy)
     ctrl = Controller(pol, stale_s=stale_s)
-    rospy.init_node(node_name)
+    _init_node(rospy, node_name)
     name = {k: rospy.get_param(f"~{k}_topic", d) for k, d in (
         ("scan", "/scan"), ("odom", "/odom"), ("goal", "/move_base_simple/goal"), ("cmd", "/cmd_vel"),
         ("goal_reached", "/expertnav/goal_reached"), ("status", "/expertnav/status"))}

@@ -20,6 +20,7 @@ import json
 import math
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -335,6 +336,105 @@ def test_ros_node_drives_fake_robot_to_goal(policy_path, tmp_path):
         _stop(master)
         for f in logs.values():
             f.close()
+
+
+def _fake_rospy(monkeypatch, shutdown: bool):
+    """A stand-in rospy whose init_node fails as Debian's does with no master: ROSInitException
+    ('Failed to initialize time'), after Ctrl-C (``shutdown``) or not. Message modules are stubs."""
+    import types
+
+    import expertnav.ros
+
+    class ROSException(Exception):
+        pass
+
+    class ROSInitException(ROSException):
+        pass
+
+    class ROSInterruptException(ROSException, KeyboardInterrupt):
+        pass
+
+    def init_node(name):
+        raise ROSInitException("Failed to initialize time. Please check logs for additional details")
+
+    rospy = types.SimpleNamespace(ROSException=ROSException, ROSInterruptException=ROSInterruptException,
+                                  init_node=init_node, is_shutdown=lambda: shutdown)
+    monkeypatch.setattr(expertnav.ros, "import_rospy", lambda: rospy)
+    names = {"geometry_msgs": ("PoseStamped", "Twist"), "nav_msgs": ("Odometry",), "sensor_msgs": ("LaserScan",),
+             "std_msgs": ("Bool", "String")}
+    for pkg, classes in names.items():
+        msg = types.ModuleType(f"{pkg}.msg")
+        for c in classes:
+            setattr(msg, c, type(c, (), {}))
+        top = types.ModuleType(pkg)
+        top.msg = msg
+        monkeypatch.setitem(sys.modules, pkg, top)
+        monkeypatch.setitem(sys.modules, f"{pkg}.msg", msg)
+    monkeypatch.setenv("ROS_MASTER_URI", "http://127.0.0.1:9")
+    monkeypatch.setitem(sys.modules, "rosgraph", None)  # the message falls back to ROS_MASTER_URI
+
+
+def _exit_code(argv) -> int:
+    from expertnav.cli import main
+
+    try:
+        return main(argv)
+    except SystemExit as e:
+        return e.code
+
+
+def test_ros_run_without_master_fails_in_one_line(policy_path, monkeypatch, capsys):
+    """Ctrl-C while rospy waits for a master, or init_node failing: a one-line message, no traceback."""
+    argv = ["ros", "run", "--policy", str(policy_path)]
+    _fake_rospy(monkeypatch, shutdown=True)
+    assert _exit_code(argv) == 130
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == [err.strip()] and err.startswith("expertnav: interrupted: ")
+    assert "no ROS master answered at http://127.0.0.1:9" in err
+    _fake_rospy(monkeypatch, shutdown=False)
+    assert _exit_code(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("expertnav: error: the ROS node did not start: Failed to initialize time")
+    assert "http://127.0.0.1:9" in err and len(err.strip().splitlines()) == 1
+
+    import expertnav.ros.node
+
+    def interrupted(**kw):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(expertnav.ros.node, "run_node", interrupted)  # Ctrl-C anywhere else
+    assert _exit_code(argv) == 130 and capsys.readouterr().err == "expertnav: interrupted\n"
+
+
+@pytest.mark.slow
+def test_ros_run_ctrl_c_without_master(policy_path, tmp_path):
+    """The real thing: `expertnav ros run` with nothing at ROS_MASTER_URI waits for a master; SIGINT ends it
+    with exit status 130 and one line on stderr (it printed a ROSInitException traceback)."""
+    why = _ros_ready()
+    if why:
+        pytest.skip(why)
+    port = _free_port()  # nothing listens there
+    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_IP="127.0.0.1",
+               ROS_HOME=str(tmp_path / "ros_home"), ROS_LOG_DIR=str(tmp_path / "ros_log"), PYTHONUNBUFFERED="1")
+    env.pop("ROS_HOSTNAME", None)
+    out, err = tmp_path / "stdout.log", tmp_path / "stderr.log"
+    with open(out, "w") as fo, open(err, "w") as fe:
+        node = subprocess.Popen([sys.executable, "-m", "expertnav.cli", "ros", "run", "--policy", str(policy_path)],
+                                env=env, cwd=REPO, stdout=fo, stderr=fe)
+        try:
+            end = time.monotonic() + 90
+            while "Unable to register with master" not in out.read_text() and time.monotonic() < end:
+                assert node.poll() is None, err.read_text()
+                time.sleep(0.2)
+            assert "Unable to register with master" in out.read_text(), "the node never tried the master"
+            node.send_signal(signal.SIGINT)
+            rc = node.wait(timeout=60)
+        finally:
+            _stop(node)
+    text = err.read_text()
+    assert rc == 130, text
+    assert "Traceback" not in text and text.strip().splitlines()[-1].startswith(
+        f"expertnav: interrupted: no ROS master answered at http://127.0.0.1:{port}"), text
 
 
 # ----------------------------------------------------------------------------- the fake robot
