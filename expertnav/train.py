@@ -35,7 +35,7 @@ from expertnav.env import NavVectorEnv
 from expertnav.nstep import NStepAccumulator, nstep_episodes
 from expertnav.rewards import reward_from_config
 from expertnav.rollout import rollout_pairs
-from expertnav.runlogs import RESUMABLE_CHANGES, config_diff, run_files, trim_logs
+from expertnav.rundir import RESUMABLE_CHANGES, config_diff, run_files, run_lock, trim_logs
 
 DEFAULT_CONFIG = Path(__file__).parent / "configs" / "ours_w_buffer.yaml"
 
@@ -348,10 +348,21 @@ def train(cfg: Config, out: str | Path, resume: bool = False, progress: bool = T
     replaced: the same config and seed write them again), and a finished run is returned as it is
     unless ``train.steps`` (or ``total_steps``) now asks for more."""
     out = Path(out)
+    _refuse_a_run(out, resume)  # before run_lock creates the folder
+    with run_lock(out):
+        return _train(cfg, out, resume, progress, total_steps)
+
+
+def _refuse_a_run(out: Path, resume: bool) -> list[str]:
     found = run_files(out)
     if not resume and found:
         raise ConfigError(f"{out} already holds a run ({', '.join(found)}); pass --resume to continue it "
                           f"or choose another --out")
+    return found
+
+
+def _train(cfg: Config, out: Path, resume: bool, progress: bool, total_steps: Optional[int]) -> dict:
+    found = _refuse_a_run(out, resume)  # again under the lock: another process may have started one
     t = Trainer(cfg, out, progress=progress)
     total = int(total_steps if total_steps is not None else cfg.train.steps)
     if resume and not t.load():

@@ -1,5 +1,6 @@
-"""A run folder's logs on resume: what shows a folder holds a run, config differences, and trimming
-``metrics.jsonl`` and the TensorBoard events back to the checkpoint a run resumes from.
+"""A run folder's bookkeeping: what shows it holds a run, config differences, the lock that keeps a
+second trainer out, and trimming ``metrics.jsonl`` and the TensorBoard events back to the
+checkpoint a run resumes from.
 
 A run killed after its checkpoint at env step S (U updates) has logged past it. The resumed run
 logs those steps again (bit for bit the same values), so :func:`trim_logs` first drops every
@@ -10,10 +11,16 @@ single ``SummaryWriter(purge_step=...)`` cannot do this: it purges every tag fro
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from pathlib import Path
-from typing import Any, Mapping, Optional
+from typing import Any, Iterator, Mapping, Optional
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not on Windows: no lock there
+    fcntl = None
 
 #: config keys a resumed run may change: the budget, and the device (not bit for bit across devices)
 RESUMABLE_CHANGES = ("train.steps", "agent.device")
@@ -28,6 +35,26 @@ def run_files(out: str | Path) -> list[str]:
     if metrics.is_file() and metrics.stat().st_size > 0:
         found.append("metrics.jsonl")
     return found
+
+
+@contextlib.contextmanager
+def run_lock(out: str | Path) -> Iterator[None]:
+    """Hold ``out/.lock`` while training into ``out`` (created if need be); a second process that
+    tries to train into the same folder gets a ValueError instead of interleaving its logs and
+    checkpoints with the first one's. The lock goes with the process, however it ends. While it is
+    held, the temp files a killed writer left in ``checkpoints/`` are removed."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / ".lock", "a") as f:
+        if fcntl is not None:
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise ValueError(f"{out} is being trained by another process; wait for it to end or choose "
+                                 f"another --out") from None
+        for tmp in (out / "checkpoints").glob(".*.tmp"):  # a checkpoint write cut short by a kill
+            tmp.unlink(missing_ok=True)
+        yield
 
 
 def config_diff(a: Any, b: Any, prefix: str = "") -> list[str]:
