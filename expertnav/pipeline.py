@@ -33,7 +33,8 @@ def main_job(out: str | Path = "runs/main", quick: bool = False, seed: int = 0) 
     cfg.reward.coefficients = str(demos / "coefficients.yaml")
     cfg.buffer.demos = str(demos)
     run = out / "ours_w_buffer"
-    print(f"expertnav run: training '{run}' for {cfg.train.steps} env steps "
+    what = "already trained" if (run / "done.json").exists() else "training"
+    print(f"expertnav run: {what} '{run}' for {cfg.train.steps} env steps "
           f"({cfg.env.num_envs} envs, TD3, expert reward, H {cfg.buffer.h_batch} + E {cfg.buffer.e_batch})")
     run_one(to_dict(cfg), str(run), str(demos), progress=True)
     base = rollout_pairs(go_to_goal, cfg.env.world, episodes=cfg.train.eval_episodes, seed=cfg.train.eval_seed,

@@ -1,8 +1,12 @@
 """`expertnav reproduce`: the paper's whole comparison, locally or on a Ray cluster.
 
-DIR/demos/                      scripted demonstrations (reused when present) + coefficients.yaml
+DIR/demos/                      scripted demonstrations + coefficients.yaml (see :func:`ensure_demos`)
 DIR/runs/<method>/seed_<s>/     one training run each (resumed if interrupted, skipped if done)
 DIR/report.md                   Tables 4-5 (mean +- S.D. over seeds) beside the paper's, figures
+
+Re-running a job continues it, and never passes off other work as its own: a finished run whose
+config differs from the one asked for (another seed, budget or demo set) is refused, naming the
+keys, rather than reported; a run whose evaluation was cut short is evaluated again.
 """
 
 from __future__ import annotations
@@ -42,17 +46,63 @@ def method_config(method: str, demos: Path, budget: Optional[int], seed: int, ev
     return cfg
 
 
+COLLECTING, COLLECTED = "collecting.yaml", "collected.yaml"  #: ensure_demos' markers in the demo folder
+
+
 def ensure_demos(demos: Path, n: int, seed: int = 0) -> Path:
-    """Collect scripted demonstrations and fit the coefficients unless both are there."""
+    """Collect ``n`` scripted demonstrations (expert_hall, ``seed``) and fit the coefficients,
+    unless the folder has them.
+
+    ``collecting.yaml`` marks a collection under way, ``collected.yaml`` a finished one (with its
+    settings): a collection cut short is collected again (the same files: a seed fixes them), and
+    a finished one with other settings is refused rather than used. A folder of demonstrations
+    with neither marker was supplied by the user (teleop, rosbag): it is used as it is."""
+    import yaml
+
     from expertnav.demos.collect import collect
     from expertnav.features import fit_dir, write_coefficients
 
-    if not any(demos.glob("*.json")):
-        collect(expert="scripted", world="expert_hall", n=n, seed=seed, out=demos)
+    want = {"expert": "scripted", "world": "expert_hall", "n": int(n), "seed": int(seed)}
+    done, started = demos / COLLECTED, demos / COLLECTING
     coeff = demos / "coefficients.yaml"
+    if done.exists():
+        have = yaml.safe_load(done.read_text()) or {}
+        if have != want:
+            raise ValueError(f"{demos} holds demonstrations collected with {have}, this job needs {want} "
+                             f"(e.g. a --quick job's 24); use another --out")
+    elif started.exists() or not any(demos.glob("*.json")):
+        demos.mkdir(parents=True, exist_ok=True)
+        started.write_text(yaml.safe_dump(want))
+        coeff.unlink(missing_ok=True)  # fitted on a part of the set
+        collect(expert="scripted", world="expert_hall", n=n, seed=seed, out=demos, overwrite=started.exists())
+        done.write_text(yaml.safe_dump(want))
+        started.unlink()
     if not coeff.exists():
         write_coefficients(fit_dir(demos), coeff)
     return demos
+
+
+def evaluated(run: Path) -> bool:
+    """Whether ``run`` has a whole evaluation (``eval/summary.json`` is written last)."""
+    return (run / "eval" / "summary.json").exists()
+
+
+def _check_same_run(run: Path, cfg: Config) -> None:
+    """Refuse a finished ``run`` trained with another config than ``cfg`` (device aside)."""
+    import yaml
+
+    from expertnav.config import ConfigError
+    from expertnav.rundir import config_diff
+
+    stored = run / "config.yaml"
+    if not stored.exists():
+        return
+    differ = [k for k in config_diff(yaml.safe_load(stored.read_text()) or {}, to_dict(cfg)) if k != "agent.device"]
+    if differ:
+        keys = ", ".join(differ[:5]) + (f" and {len(differ) - 5} more" if len(differ) > 5 else "")
+        raise ConfigError(f"{run} holds a finished run whose config differs from this job's in {keys}; "
+                          f"use another --out (or extend that run with `expertnav train --out {run} --resume "
+                          f"--steps N`)")
 
 
 def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False) -> dict:
@@ -66,10 +116,11 @@ def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False) ->
     run = Path(run_dir)
     cfg = from_dict(Config, cfg_dict)
     if (run / "done.json").exists():
+        _check_same_run(run, cfg)
         summary = json.loads((run / "done.json").read_text())
     else:
         summary = train(cfg, run, resume=(run / "checkpoints" / "state.pt").exists(), progress=progress)
-    if not (run / "eval" / "table5.json").exists():
+    if not evaluated(run):
         # every method's r_ep uses the same (fitted) coefficients, so the columns compare
         coeff = Path(demos) / "coefficients.yaml"
         coefficients = load_coefficients(coeff) if coeff.exists() else None
@@ -127,11 +178,21 @@ def _run_ray(jobs: list[tuple[dict, Path]], demos: Path, address: Optional[str])
     try:
         task = ray.remote(num_cpus=1)(_ray_task)
         demos_ref = ray.put(_pack(demos))
-        refs = [task.remote(cfg, str(run), str(demos), demos_ref) for cfg, run in jobs]
-        out = []
-        for (cfg, run), (summary, data) in zip(jobs, ray.get(refs)):
+        pending = {task.remote(cfg, str(run), str(demos), demos_ref): run for cfg, run in jobs}
+        out, failed = [], []
+        while pending:  # gather each run as it ends: a failed or interrupted sweep keeps the finished ones
+            (ref,), _ = ray.wait(list(pending), num_returns=1)
+            run = pending.pop(ref)
+            try:
+                summary, data = ray.get(ref)
+            except Exception as e:  # ray.exceptions.RayTaskError and the like
+                failed.append(f"{run}: {str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__}")
+                continue
             _unpack(data, run)
             out.append(summary)
+        if failed:
+            raise RuntimeError(f"{len(failed)} of {len(jobs)} Ray runs failed (the others are gathered; re-run to "
+                               f"retry them): " + "; ".join(failed))
         return out
     finally:
         ray.shutdown()
@@ -157,6 +218,18 @@ def _baselines(out: Path, demos: Path, steps: int, eval_episodes: int, peer: boo
                      coefficients=load_coefficients(demos / "coefficients.yaml"), progress=True)
 
 
+def _end_with_parent() -> None:
+    """In a local worker: end with the parent process (Linux), so that a killed ``reproduce``
+    leaves no worker training on, unseen, into its folders."""
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: workers outlive a killed parent, as before
+        pass
+
+
 # ------------------------------------------------------------------ the command
 def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, backend: str = "local",
               quick: bool = False, ray_address: Optional[str] = None, ddpg: bool = False,
@@ -176,7 +249,10 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
         for s in range(seeds):
             cfg = method_config(m, demos, budget, s, eval_episodes, quick=quick)
             jobs.append((to_dict(cfg), out / "runs" / m / f"seed_{s}"))
-    todo = [(c, r) for c, r in jobs if not ((r / "done.json").exists() and (r / "eval" / "table5.json").exists())]
+    for c, r in jobs:  # before any work: a folder holding other runs fails now, not hours later
+        if (r / "done.json").exists():
+            _check_same_run(r, from_dict(Config, c))
+    todo = [(c, r) for c, r in jobs if not ((r / "done.json").exists() and evaluated(r))]
     print(f"reproduce: {len(jobs)} runs ({len(jobs) - len(todo)} already finished), backend {backend}")
     if todo:
         if backend == "ray":
@@ -187,7 +263,7 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
                 for c, r in todo:
                     run_one(c, str(r), str(demos), progress=True)
             else:
-                with ProcessPoolExecutor(max_workers=n) as pool:
+                with ProcessPoolExecutor(max_workers=n, initializer=_end_with_parent) as pool:
                     futs = [pool.submit(run_one, c, str(r), str(demos)) for c, r in todo]
                     for f in futs:
                         f.result()

@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from expertnav.config import ConfigError
 from expertnav.reproduce import method_config, reproduce
 
 
@@ -50,10 +51,38 @@ def test_local_reproduce_resumes_and_reports(tmp_path, demos, monkeypatch):
         assert 300 <= step < 300 + 16  # the budget, rounded up to whole steps of the 16 envs
         assert (run / "eval" / "table5.json").exists()
     assert (out / "learning_curves.png").stat().st_size > 5000
-    # a finished run is not trained again
-    before = (out / "runs" / "hc_w_obs" / "seed_0" / "done.json").stat().st_mtime_ns
+    # a finished run is not trained again; an evaluation cut short is done again
+    run = out / "runs" / "hc_w_obs" / "seed_0"
+    before = (run / "done.json").stat().st_mtime_ns
+    (run / "eval" / "summary.json").unlink()  # as if killed after table5.json
     reproduce(out, seeds=1, quick=True, methods=["hc_w_obs"], workers=1)
-    assert (out / "runs" / "hc_w_obs" / "seed_0" / "done.json").stat().st_mtime_ns == before
+    assert (run / "done.json").stat().st_mtime_ns == before and (run / "eval" / "summary.json").exists()
+    # nor is it passed off as a run of another budget, before any work
+    with pytest.raises(ConfigError, match="differs from this job's in train.steps;"):
+        reproduce(out, seeds=1, budget=600, quick=True, methods=["ours_w_buffer", "hc_w_obs"], workers=1)
+    assert (run / "done.json").stat().st_mtime_ns == before
+
+
+def test_ensure_demos_completes_a_cut_collection_and_refuses_another_set(tmp_path, demos):
+    from expertnav.reproduce import ensure_demos
+
+    files = sorted(demos.glob("demo_*.json"))
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    (cut / "collecting.yaml").write_text((demos / "collected.yaml").read_text())
+    for f in files[:2]:  # a collection killed after two files
+        (cut / f.name).write_bytes(f.read_bytes())
+    ensure_demos(cut, n=4)
+    assert [f.read_bytes() for f in sorted(cut.glob("demo_*.json"))] == [f.read_bytes() for f in files]
+    assert (cut / "coefficients.yaml").read_text() == (demos / "coefficients.yaml").read_text()
+    assert not (cut / "collecting.yaml").exists() and (cut / "collected.yaml").exists()
+    with pytest.raises(ValueError, match="holds demonstrations collected with"):
+        ensure_demos(cut, n=5)
+    mine = tmp_path / "mine"  # the user's own demonstrations: no markers, used as they are
+    mine.mkdir()
+    (mine / files[0].name).write_bytes(files[0].read_bytes())
+    ensure_demos(mine, n=4)
+    assert [f.name for f in mine.glob("*.json")] == [files[0].name] and (mine / "coefficients.yaml").exists()
 
 
 def test_ray_two_run_sweep_on_local_instance(tmp_path, demos, monkeypatch):
