@@ -330,7 +330,7 @@ class TrainConfig:
     seed: int = 0
     """Seed of networks, exploration and environments."""
     warmup_steps: int = 2_000
-    """Environment steps with uniformly random actions before learning starts."""
+    """Environment steps before learning starts, acted by ``warmup_policy``."""
     warmup_policy: str = "random"
     """Actions during warm-up: 'random' (uniform in [-1, 1]^2) or 'go_to_goal' (the hand-written
     controller of expertnav.controllers plus the exploration noise)."""
@@ -352,7 +352,7 @@ class TrainConfig:
     curriculum_start: tuple[float, float] = (1.0, 2.5)
     """Start-goal distance range at the beginning of the curriculum, m."""
     eval_every: int = 0
-    """Environment steps between evaluations on fixed pairs during training (0: none)."""
+    """Environment steps between evaluations on fixed pairs during training (0: only the final one)."""
     eval_episodes: int = 100
     """Start/goal pairs of each evaluation (the run always ends with one)."""
     eval_seed: int = 12345
