@@ -154,7 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("drive", help="a short simulated drive with a go-to-goal controller; writes a PNG")
     s.add_argument("--world", default="training_arena")
     s.add_argument("--out", default="runs/drive.png")
-    s.add_argument("--steps", type=int, default=300)
+    s.add_argument("--steps", type=_positive_int, default=300)
     s.add_argument("--seed", type=int, default=0)
     s.set_defaults(fn=_drive)
 
@@ -220,7 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(fn=_fit)
 
     s = sub.add_parser("train", help="train TD3/DDPG")
-    s.add_argument("--config", default=None, help="YAML config (default: configs/ours_w_buffer.yaml)")
+    s.add_argument("--config", default=None, help="YAML config (default: the run's config.yaml with --resume, else "
+                   "expertnav/configs/ours_w_buffer.yaml, which reads its demos from runs/demos)")
     s.add_argument("--out", required=True)
     s.add_argument("--steps", type=int, default=None)
     s.add_argument("--seed", type=int, default=None)
@@ -232,18 +233,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("run_dir")
     s.add_argument("--demos", required=True)
     s.add_argument("--world", default=None, help="world for the generalization run")
-    s.add_argument("--episodes", type=int, default=100)
+    s.add_argument("--episodes", type=_positive_int, default=100)
     s.set_defaults(fn=_evaluate)
 
     s = sub.add_parser("reproduce", help="the paper's whole comparison")
     s.add_argument("--out", required=True)
-    s.add_argument("--seeds", type=int, default=3)
-    s.add_argument("--budget", type=int, default=None, help="env steps per run")
+    s.add_argument("--seeds", type=_positive_int, default=3)
+    s.add_argument("--budget", type=_positive_int, default=None, help="env steps per run")
     s.add_argument("--backend", default="local", choices=["local", "ray"])
     s.add_argument("--ray-address", default=None)
     s.add_argument("--ddpg", action="store_true", help="also the DDPG variants")
     s.add_argument("--peer", action="store_true", help="also Stable-Baselines3's TD3 on hc_obs (a benchmark)")
-    s.add_argument("--workers", type=int, default=None, help="local processes (default: one per core)")
+    s.add_argument("--workers", type=_positive_int, default=None, help="local processes (default: one per core)")
     s.add_argument("--quick", action="store_true")
     s.set_defaults(fn=_reproduce)
 

@@ -36,6 +36,18 @@ def test_bad_input_is_one_line_error(tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.parametrize("argv", [["drive", "--steps", "-5"], ["reproduce", "--out", "X", "--seeds", "0"],
+                                  ["reproduce", "--out", "X", "--budget", "-5"],
+                                  ["reproduce", "--out", "X", "--workers", "0"],
+                                  ["evaluate", "R", "--demos", "D", "--episodes", "0"]])
+def test_counts_must_be_positive(argv, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2 and "expected a positive integer" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_main_job_quick(tmp_path, monkeypatch):
     import expertnav.pipeline as pl
 
@@ -54,6 +66,8 @@ def test_main_job_quick(tmp_path, monkeypatch):
     run = tmp_path / "main" / "ours_w_buffer"
     assert json.loads((run / "done.json").read_text())["step"] >= 600
     assert (run / "eval" / "table4.json").exists() and (run / "eval" / "fig5_scenarios.png").exists()
+    with pytest.raises(ValueError, match="collected with .* use another --out"):  # not seed 0's work as seed 1's
+        pl.main_job(out=tmp_path / "main", quick=True, seed=1)
 
 
 def test_bench_ceiling_prints_one_json_object(capsys):
