@@ -326,7 +326,8 @@ class TrainConfig:
     """The training loop (section 5)."""
 
     steps: int = 200_000
-    """Total environment steps (summed over the batch of environments)."""
+    """Total environment steps (summed over the batch of environments; rounded up to a whole step of
+    the batch: 3000 with 16 envs trains 3008)."""
     seed: int = 0
     """Seed of networks, exploration and environments."""
     warmup_steps: int = 2_000

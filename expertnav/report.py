@@ -165,7 +165,8 @@ def write_main_report(out: Path, run: Path, demos: Path, baseline: dict, wall: f
     q = plot_q_curves({"ours w/ buffer": [run]}, out / "q_curves.png", x="wall")
     n = baseline.get("episodes", 100)
     md = ["# expertnav: main job report\n",
-          f"Whole pipeline in {wall / 60:.1f} min: scripted demonstrations in expert_hall, coefficient fit, "
+          f"This run of the pipeline took {wall / 60:.1f} min (earlier, interrupted runs of it not counted): "
+          f"scripted demonstrations in expert_hall, coefficient fit, "
           f"TD3 'ours w/ buffer' trained {done.get('step', '?')} env steps / {done.get('updates', '?')} updates "
           f"in {done.get('wall', 0) / 60:.1f} min, evaluation.\n",
           "## Does it reach the goal?\n",

@@ -23,7 +23,11 @@ def atomic_write(path: str | Path, chunks: Iterable[str]) -> Path:
     """Write the text ``chunks`` to ``path`` atomically (temp file in the same folder + fsync +
     ``os.replace``). On any error the temp file is removed and an existing ``path`` is untouched."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):  # mkdir names the file in the way, or a path under it
+        blocker = next(p for p in [path.parent, *path.parent.parents] if p.exists() and not p.is_dir())
+        raise NotADirectoryError(f"cannot write {path}: {blocker} is a file, not a folder") from None
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:

@@ -67,6 +67,14 @@ def test_atomic_write_leaves_no_temp_files(tmp_path):
     assert len(load_demo(tmp_path / "a.json")) == 6
 
 
+def test_a_file_in_the_way_is_named(tmp_path):
+    (tmp_path / "coef.yaml").write_text("x: 1\n")
+    for target in ("a.json", "deeper/a.json"):
+        with pytest.raises(NotADirectoryError, match=f"cannot write .*{target}: .*coef.yaml is a file, not a folder"):
+            demo_io.atomic_write(tmp_path / "coef.yaml" / target, ["{}"])
+    assert (tmp_path / "coef.yaml").read_text() == "x: 1\n"
+
+
 def test_interrupted_write_keeps_old_file(tmp_path, monkeypatch):
     p = write_demo(synthetic_demo(T=5), tmp_path / "a.json")
     old = p.read_bytes()
