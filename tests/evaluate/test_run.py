@@ -82,6 +82,7 @@ def test_evaluate_cli_bad_world_writes_nothing(setup, tmp_path, capsys):
     assert main(argv + ["--world", "atlantis"]) == 2
     err = capsys.readouterr().err
     assert "no world named 'atlantis'" in err and "training_arena" in err and "Traceback" not in err
-    assert main(argv[:-1] + ["-3"]) == 2
-    assert "got -3" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:  # argparse refuses it
+        main(argv[:-1] + ["-3"])
+    assert e.value.code == 2 and "got '-3'" in capsys.readouterr().err
     assert not (run / "eval").exists()
