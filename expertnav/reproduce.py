@@ -68,8 +68,8 @@ def ensure_demos(demos: Path, n: int, seed: int = 0) -> Path:
     if done.exists():
         have = yaml.safe_load(done.read_text()) or {}
         if have != want:
-            raise ValueError(f"{demos} holds demonstrations collected with {have}, this job needs {want} "
-                             f"(e.g. a --quick job's 24); use another --out")
+            raise ValueError(f"{demos} holds demonstrations collected with {have}, this job needs {want}; "
+                             f"use another --out (a --quick job and a full one each need their own)")
     elif started.exists() or not any(demos.glob("*.json")):
         demos.mkdir(parents=True, exist_ok=True)
         started.write_text(yaml.safe_dump(want))

@@ -82,6 +82,23 @@ class _Killed(Exception):
     pass
 
 
+def _run_until_killed(t, step=None):
+    """Run Trainer ``t`` and stop it right after its log record at env step ``step`` (None: the
+    first), as a kill would: nothing more written, no final checkpoint, no done.json."""
+    log_window = t._log_window
+
+    def log_then_die():
+        log_window()
+        if step is None or t.step == step:
+            raise _Killed
+
+    t._log_window = log_then_die
+    with pytest.raises(_Killed):
+        t.run()
+    t.tb.close()
+    t.metrics.close()
+
+
 def _metrics(out, drop=("wall",)):
     recs = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     return [{k: v for k, v in r.items() if k not in drop} for r in recs]
@@ -99,19 +116,8 @@ def test_resume_after_a_kill_logs_each_step_once(tmp_path):
     cfg = _cfg(tmp_path, steps=800, checkpoint_every=400, eval_every=200)
     full = tmp_path / "full"
     train(cfg, full, progress=False)
-    killed = Trainer(cfg, tmp_path / "r", progress=False)
-    log_window = killed._log_window
-
-    def log_then_die():
-        log_window()
-        if killed.step == 600:  # two log windows and an evaluation after the checkpoint at 400
-            raise _Killed
-
-    killed._log_window = log_then_die
-    with pytest.raises(_Killed):
-        killed.run()
-    killed.tb.close()
-    killed.metrics.close()
+    # two log records and an evaluation after the checkpoint at 400
+    _run_until_killed(Trainer(cfg, tmp_path / "r", progress=False), step=600)
     with open(tmp_path / "r" / "metrics.jsonl", "a") as f:
         f.write('{"kind": "train", "ste')  # a half-written record
     train(cfg, tmp_path / "r", resume=True, progress=False)
@@ -149,18 +155,7 @@ def test_resume_before_the_first_checkpoint_starts_over(tmp_path):
     ref = tmp_path / "ref"
     train(cfg, ref, progress=False)
     out = tmp_path / "r"
-    t = Trainer(cfg, out, progress=False)
-    log_window = t._log_window
-
-    def log_then_die():
-        log_window()
-        raise _Killed
-
-    t._log_window = log_then_die
-    with pytest.raises(_Killed):
-        t.run()
-    t.tb.close()
-    t.metrics.close()
+    _run_until_killed(Trainer(cfg, out, progress=False))
     assert not (out / "checkpoints").exists() and (out / "metrics.jsonl").stat().st_size > 0
     with pytest.raises(ConfigError, match="differs in train.seed"):
         train(_cfg(tmp_path, seed=5), out, resume=True, progress=False)
