@@ -31,8 +31,10 @@ def _final_obs(demo, obs_last: np.ndarray) -> np.ndarray:
 
 def demo_transitions(demos: Sequence, reward_fn: Callable) -> dict[str, np.ndarray]:
     """All transitions of ``demos``, file after file: obs (M, 24), act (M, 2), rew (M,),
-    next_obs (M, 24), done (M,) float32 (1 only for each file's last transition), and
-    episode_end (M,) bool (True on each file's last transition)."""
+    next_obs (M, 24), done (M,) float32 (1 for each file's last transition, the goal, and for any
+    transition into a collision, l_min < 0.3 m, eq 18), and episode_end (M,) bool: True where done
+    is, so that n-step sums (:func:`expertnav.nstep.nstep_episodes`) stop at a collision inside a
+    file (a real robot's bag may hold one; recorded demos drop colliding episodes)."""
     obs_l, act_l, next_l, goal_l = [], [], [], []
     for d in demos:
         obs = d.observations()
@@ -54,4 +56,4 @@ def demo_transitions(demos: Sequence, reward_fn: Callable) -> dict[str, np.ndarr
     rew = np.asarray(reward_fn(obs, vw, nxt, goal, collision), dtype=np.float32)
     done = (goal | collision).astype(np.float32)
     assert obs.shape[1] == OBS_DIM
-    return {"obs": obs, "act": act, "rew": rew, "next_obs": nxt, "done": done, "episode_end": goal}
+    return {"obs": obs, "act": act, "rew": rew, "next_obs": nxt, "done": done, "episode_end": goal | collision}

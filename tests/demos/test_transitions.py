@@ -1,9 +1,13 @@
 import numpy as np
 
+from expertnav.demos import Demo
 from expertnav.demos.collect import collect
 from expertnav.demos.io import load_demo_dir
 from expertnav.demos.transitions import demo_transitions
+from expertnav.nstep import nstep_episodes
 from expertnav.rewards import make_reward
+
+from ._synth import synthetic_demo
 
 
 def test_expert_transitions(tmp_path):
@@ -24,3 +28,21 @@ def test_expert_transitions(tmp_path):
     assert (np.abs(t["act"]) <= 1.0).all()
     # the final next state is the goal state: delta < 0.3
     assert (t["next_obs"][ends, 20] < 0.3).all()
+
+
+def test_a_collision_inside_a_file_ends_its_n_step_sums():
+    d = synthetic_demo(T=8)
+    a = d.arrays()
+    scan = a["scan"].copy()
+    scan[3] = 0.2  # sample 3 is too close to an obstacle: the step into it collides (eq 18)
+    d = Demo.from_arrays(world=d.world, source=d.source, goal=d.goal, pose=a["pose"], scan=scan, v=a["v"],
+                         w=a["w"], world_seed=d.world_seed, start=d.start, layout=d.layout)
+    t = demo_transitions([d], make_reward("hc"))
+    assert t["done"][2] == 1.0 and t["rew"][2] == -100.0 and t["episode_end"][2]  # the step into it
+    gamma = 0.99
+    nt = nstep_episodes(t, t["episode_end"], 5, gamma)
+    r = t["rew"].astype(np.float64)
+    assert nt["horizon"][0] == 3 and nt["done"][0] == 1.0  # stops at the collision, not 5 steps on
+    assert np.isclose(nt["rew"][0], r[0] + gamma * r[1] + gamma ** 2 * r[2])
+    assert nt["rew"][2] == -100.0 and nt["horizon"][2] == 1
+    assert list(nt["horizon"][3:]) == [5, 4, 3, 2, 1]  # the rest of the file: new sums after it
