@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any, Callable, Optional
 
 import gymnasium as gym
@@ -30,15 +31,23 @@ def action_space() -> gym.spaces.Box:
     return gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
 
-def commands(actions, n: int) -> np.ndarray:
+def commands(actions, n: int, check_finite: bool = False) -> np.ndarray:
     """The executed commands (n, 2) of actor actions: ``action_to_command(np.clip(a, -1, 1))``
-    (v = (a0 + 1) / 2, w = a1), the same float64 arithmetic with fewer temporaries."""
+    (v = (a0 + 1) / 2, w = a1), the same float64 arithmetic with fewer temporaries.
+
+    ``check_finite`` (the envs set it): a non-finite action (NaN, +-inf) raises ValueError naming
+    the env rows, where the bare arithmetic passes NaN through as np.clip does."""
     a = np.asarray(actions, dtype=np.float64).reshape(n, 2)
     if n == 1:  # Python floats: no ufunc dispatch for two numbers (NaN passes through as in np.clip)
         a0, a1 = a[0].tolist()
+        if check_finite and not (math.isfinite(a0) and math.isfinite(a1)):
+            raise ValueError(f"actions must be finite; env row 0 got {[a0, a1]}")
         a0 = -1.0 if a0 < -1.0 else (1.0 if a0 > 1.0 else a0)
         a1 = -1.0 if a1 < -1.0 else (1.0 if a1 > 1.0 else a1)
         return np.array([[(a0 + 1.0) * 0.5, a1]])
+    if check_finite and not np.isfinite(a).all():
+        bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
+        raise ValueError(f"actions must be finite; env rows {bad.tolist()} got {a[bad].tolist()}")
     a = np.minimum(np.maximum(a, -1.0), 1.0)
     v = a[:, 0]
     v += 1.0
@@ -64,7 +73,8 @@ def step_info(sim: BatchSim, res: StepResult, k: int) -> dict[str, Any]:
 
 class NavEnv(gym.Env):
     """Goal-reaching with lidar. Observation Box(24) float32 (20 bags, delta, theta, v_{t-1},
-    w_{t-1}); action Box(-1, 1, (2,)) mapped to v = (a0 + 1) / 2 m/s, w = a1 rad/s."""
+    w_{t-1}); action Box(-1, 1, (2,)) mapped to v = (a0 + 1) / 2 m/s, w = a1 rad/s. Out-of-range
+    actions are clipped; a non-finite one raises ValueError before the simulator steps."""
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}
 
@@ -99,7 +109,7 @@ class NavEnv(gym.Env):
 
     def step(self, action):
         sim = self.sim
-        vw = commands(action, 1)
+        vw = commands(action, 1, check_finite=True)
         if self.reward_fn is sparse_reward:  # eq 18 terminals only: no need for the previous obs
             res = sim.step(vw)
             r = R_GOAL if res.goal[0] else (R_COLLISION if res.collision[0] else 0.0)

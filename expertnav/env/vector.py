@@ -55,7 +55,7 @@ class NavVectorEnv(VectorEnv):
 
     def step(self, actions):
         sim = self.sim
-        vw = commands(actions, self.num_envs)
+        vw = commands(actions, self.num_envs, check_finite=True)  # before the sim steps: NaN would stay in the pose
         obs_prev = None if self.reward_fn is sparse_reward else sim.obs.copy()
         res = sim.step(vw)
         goal, collision, truncated = res.goal, res.collision, res.truncated
