@@ -186,7 +186,7 @@ class Trainer:
     def save(self) -> None:
         ck = self.out / "checkpoints"
         state = {"agent": self.agent.state_dict(), "H": self.H.state_dict(), "sampler_rng": self.sampler.rng,
-                 "rng": self.rng, "sim": self.env.sim.state_dict(), "obs": self.obs, "step": self.step,
+                 "rng": self.rng, "sim": self.env.state_dict(), "obs": self.obs, "step": self.step,
                  "nstep": self.nstep.state_dict(),
                  "updates_due": self.updates_due, "episodes": self.episodes, "ep_return": self.ep_return,
                  "recent": list(self.recent), "window": self.window, "wall": self.wall(), "best": self.best,
@@ -213,7 +213,7 @@ class Trainer:
         self.agent.load_state_dict(st["agent"])
         self.H.load_state_dict(st["H"])
         self.sampler.rng, self.rng = st["sampler_rng"], st["rng"]
-        self.env.sim.load_state_dict(st["sim"])
+        self.env.load_state_dict(st["sim"])  # the env's own state_dict(); it counts as reset
         if "nstep" in st:
             self.nstep.load_state_dict(st["nstep"])
         self.obs, self.step, self.updates_due = st["obs"], st["step"], st["updates_due"]

@@ -7,11 +7,15 @@ from typing import Any, Callable, Optional
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.error import ResetNeeded
 
 from expertnav.config import SimConfig
 from expertnav.constants import MAX_RANGE, OBS_DIM, R_COLLISION, R_GOAL
 from expertnav.sim import BatchSim, StepResult
 from expertnav.worlds import World
+
+#: gymnasium's OrderEnforcing message; the envs raise gymnasium.error.ResetNeeded with it
+RESET_NEEDED = "Cannot call env.step() before calling env.reset()"
 
 RewardFn = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
@@ -91,7 +95,7 @@ class NavEnv(gym.Env):
         self.render_mode = render_mode
         self._trail: list[np.ndarray] = []
         self._renderer = None
-        self._seeded = False
+        self._seeded = False  # reset (or restored) at least once: step() may run, reset() continues the stream
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         super().reset(seed=seed)
@@ -108,6 +112,8 @@ class NavEnv(gym.Env):
         return obs[0].copy(), info
 
     def step(self, action):
+        if not self._seeded:  # pose and goal would both be (0, 0): a +100 "goal" out of nothing
+            raise ResetNeeded(RESET_NEEDED)
         sim = self.sim
         vw = commands(action, 1, check_finite=True)
         if self.reward_fn is sparse_reward:  # eq 18 terminals only: no need for the previous obs
@@ -122,6 +128,16 @@ class NavEnv(gym.Env):
             self.render()
         return (res.obs[0], r, bool(res.goal[0] or res.collision[0]), bool(res.truncated[0]),
                 step_info(sim, res, 0))
+
+    def state_dict(self) -> dict:
+        """The simulator's state (:meth:`expertnav.sim.BatchSim.state_dict`), for exact resumption."""
+        return self.sim.state_dict()
+
+    def load_state_dict(self, st: dict) -> None:
+        """Restore :meth:`state_dict`; the env then counts as reset (step() and reset() continue)."""
+        self.sim.load_state_dict(st)
+        self._seeded = True
+        self._trail = [self.sim.pose[0, :2].copy()]
 
     def render(self):
         from expertnav.env.render import Renderer

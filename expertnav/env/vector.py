@@ -10,12 +10,13 @@ from __future__ import annotations
 from typing import Optional, Sequence
 
 import numpy as np
+from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from expertnav.config import SimConfig
 from expertnav.constants import R_COLLISION, R_GOAL
-from expertnav.env.nav_env import RewardFn, action_space, commands, observation_space, sparse_reward
+from expertnav.env.nav_env import RESET_NEEDED, RewardFn, action_space, commands, observation_space, sparse_reward
 from expertnav.sim import BatchSim
 from expertnav.worlds import World
 
@@ -40,6 +41,8 @@ class NavVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self.episode_steps = np.zeros(self.num_envs, dtype=np.int64)
         self._renderer = None
+        self._ready = np.zeros(self.num_envs, dtype=bool)  # env k reset (or restored) at least once
+        self._all_ready = False
 
     def reset(self, *, seed: Optional[int | Sequence[int]] = None, options: Optional[dict] = None):
         super().reset(seed=seed if isinstance(seed, int) or seed is None else None)
@@ -51,9 +54,13 @@ class NavVectorEnv(VectorEnv):
             seeds = [int(s) for s in seed]
         options = options or {}
         obs = self.sim.reset(seeds=seeds, start=options.get("start"), goal=options.get("goal"))
+        self._ready[:] = True
+        self._all_ready = True
         return obs.copy(), {"pose": self.sim.pose.copy(), "goal": self.sim.goal.copy()}
 
     def step(self, actions):
+        if not self._all_ready:  # pose and goal would both be (0, 0): a +100 "goal" out of nothing
+            raise ResetNeeded(f"{RESET_NEEDED} (envs {np.flatnonzero(~self._ready).tolist()} were never reset)")
         sim = self.sim
         vw = commands(actions, self.num_envs, check_finite=True)  # before the sim steps: NaN would stay in the pose
         obs_prev = None if self.reward_fn is sparse_reward else sim.obs.copy()
@@ -76,6 +83,16 @@ class NavVectorEnv(VectorEnv):
             info["_final_obs"] = done
             obs = sim.reset(mask=done).copy()
         return obs, rew, terminated, truncated, info
+
+    def state_dict(self) -> dict:
+        """The simulator's state (:meth:`expertnav.sim.BatchSim.state_dict`), for exact resumption."""
+        return self.sim.state_dict()
+
+    def load_state_dict(self, st: dict) -> None:
+        """Restore :meth:`state_dict`; every env then counts as reset (step() and reset() continue)."""
+        self.sim.load_state_dict(st)
+        self._ready[:] = True
+        self._all_ready = True
 
     def render(self):
         if self.render_mode != "rgb_array":
