@@ -122,7 +122,11 @@ class NavEnv(gym.Env):
         else:
             obs_prev = sim.obs.copy()
             res = sim.step(vw)
-            r = float(np.asarray(self.reward_fn(obs_prev, res.vw, res.obs, res.goal, res.collision)).reshape(-1)[0])
+            r = np.asarray(self.reward_fn(obs_prev, res.vw, res.obs, res.goal, res.collision), dtype=np.float64)
+            if r.shape not in ((), (1,)):  # the batch is one env: one reward
+                raise ValueError(f"reward_fn must return one reward for NavEnv's batch of one (shape (1,) or a "
+                                 f"scalar), got shape {r.shape}")
+            r = float(r.reshape(-1)[0])
         self._trail.append(res.pose[0, :2].copy())
         if self.render_mode == "human":
             self.render()

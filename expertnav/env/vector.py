@@ -70,6 +70,9 @@ class NavVectorEnv(VectorEnv):
             rew = np.where(goal, R_GOAL, np.where(collision, R_COLLISION, 0.0))
         else:
             rew = np.asarray(self.reward_fn(obs_prev, res.vw, res.obs, goal, collision), dtype=np.float64)
+            if rew.shape != (self.num_envs,):
+                raise ValueError(f"reward_fn must return one reward per env, shape ({self.num_envs},), "
+                                 f"got shape {rew.shape}")
         terminated = goal | collision
         done = terminated | truncated
         end = goal.astype(np.int64)  # END_CODES index; the three flags exclude each other
