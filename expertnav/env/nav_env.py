@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any, Callable, Optional
 
 import gymnasium as gym
@@ -59,6 +60,15 @@ def commands(actions, n: int, check_finite: bool = False) -> np.ndarray:
     return a
 
 
+def as_seed(seed, what: str = "seed") -> Optional[int]:
+    """``seed`` as a Python int (numpy integers too), or None; anything else raises ValueError."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise ValueError(f"{what} must be a non-negative integer or None, got {seed!r}")
+    return int(seed)
+
+
 def end_reason(res: StepResult, k: int) -> Optional[str]:
     if res.goal[k]:
         return "goal"
@@ -98,6 +108,7 @@ class NavEnv(gym.Env):
         self._seeded = False  # reset (or restored) at least once: step() may run, reset() continues the stream
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
+        seed = as_seed(seed)
         super().reset(seed=seed)
         if seed is None and not self._seeded:
             seed = int(self.np_random.integers(2**31))
@@ -106,7 +117,8 @@ class NavEnv(gym.Env):
                              start=options.get("start"), goal=options.get("goal"))
         self._seeded = True
         self._trail = [self.sim.pose[0, :2].copy()]
-        info = {"pose": self.sim.pose[0].copy(), "l_min": float(self.sim.scan[0].min()), "goal": self.sim.goal[0].copy()}
+        info = {"pose": self.sim.pose[0].copy(), "l_min": float(self.sim.scan[0].min()),
+                "goal": self.sim.goal[0].copy()}
         if self.render_mode == "human":
             self.render()
         return obs[0].copy(), info

@@ -7,6 +7,7 @@ last observation of the finished one, as in gymnasium's SyncVectorEnv SAME_STEP 
 
 from __future__ import annotations
 
+import numbers
 from typing import Optional, Sequence
 
 import numpy as np
@@ -16,7 +17,8 @@ from gymnasium.vector.utils import batch_space
 
 from expertnav.config import SimConfig
 from expertnav.constants import R_COLLISION, R_GOAL
-from expertnav.env.nav_env import RESET_NEEDED, RewardFn, action_space, commands, observation_space, sparse_reward
+from expertnav.env.nav_env import (RESET_NEEDED, RewardFn, action_space, as_seed, commands, observation_space,
+                                   sparse_reward)
 from expertnav.sim import BatchSim
 from expertnav.worlds import World
 
@@ -31,6 +33,8 @@ class NavVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 4, world: World | str = "training_arena", reward_fn: Optional[RewardFn] = None,
                  sim_config: Optional[SimConfig] = None, goal_distance: Optional[tuple[float, float]] = None,
                  render_mode: Optional[str] = None, **sim_kwargs):
+        if isinstance(num_envs, (bool, np.bool_)) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         self.num_envs = int(num_envs)
         self.sim = BatchSim(world, self.num_envs, sim_config or SimConfig(**sim_kwargs), goal_distance=goal_distance)
         self.reward_fn = reward_fn or sparse_reward
@@ -41,22 +45,51 @@ class NavVectorEnv(VectorEnv):
         self.render_mode = render_mode
         self.episode_steps = np.zeros(self.num_envs, dtype=np.int64)
         self._renderer = None
-        self._ready = np.zeros(self.num_envs, dtype=bool)  # env k reset (or restored) at least once
+        # env k reset (or restored) at least once: it may step, and an unseeded reset continues its stream
+        self._ready = np.zeros(self.num_envs, dtype=bool)
         self._all_ready = False
 
-    def reset(self, *, seed: Optional[int | Sequence[int]] = None, options: Optional[dict] = None):
-        super().reset(seed=seed if isinstance(seed, int) or seed is None else None)
+    def _seeds(self, seed) -> list[Optional[int]]:
+        """One seed (or None) per env: None -> all None; s -> s, s + 1, ...; else a sequence of N."""
+        n = self.num_envs
         if seed is None:
-            seeds = [int(s) for s in self.np_random.integers(2**31, size=self.num_envs)]
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(self.num_envs)]
-        else:
-            seeds = [int(s) for s in seed]
+            return [None] * n
+        if isinstance(seed, numbers.Integral) or isinstance(seed, (bool, np.bool_)):
+            s = as_seed(seed)
+            return [s + k for k in range(n)]
+        try:
+            seeds = list(seed)
+        except TypeError:
+            raise ValueError(f"seed must be None, an integer or a sequence of {n} (integers or None), "
+                             f"got {seed!r}") from None
+        if len(seeds) != n:
+            raise ValueError(f"seed: a sequence of seeds needs one per env ({n}), got {len(seeds)}")
+        return [as_seed(s, f"seed[{k}]") for k, s in enumerate(seeds)]
+
+    def reset(self, *, seed: Optional[int | Sequence[Optional[int]]] = None, options: Optional[dict] = None):
+        seeds = self._seeds(seed)
+        # an int seeds np_random too (as VectorEnv does); a sequence leaves it as it is
+        super().reset(seed=seeds[0] if isinstance(seed, numbers.Integral) else None)
+        sel = np.ones(self.num_envs, dtype=bool)
+        none = np.array([s is None for s in seeds])
+        fresh = np.flatnonzero(sel & none & ~self._ready)
+        if fresh.size:  # never reset and no seed: draw one from np_random, as NavEnv.reset() does
+            for k, s in zip(fresh.tolist(), self.np_random.integers(2**31, size=fresh.size).tolist()):
+                seeds[k] = s
+            none[fresh] = False
+        give = sel & ~none
+        if give.any():  # the other envs continue their own streams, as autoreset does
+            self.sim.seed([seeds[k] for k in np.flatnonzero(give).tolist()], mask=give)
         options = options or {}
-        obs = self.sim.reset(seeds=seeds, start=options.get("start"), goal=options.get("goal"))
-        self._ready[:] = True
-        self._all_ready = True
-        return obs.copy(), {"pose": self.sim.pose.copy(), "goal": self.sim.goal.copy()}
+        obs = self.sim.reset(start=options.get("start"), goal=options.get("goal"))
+        self._ready |= sel
+        self._all_ready = bool(self._ready.all())
+        return obs.copy(), self._reset_info()
+
+    def _reset_info(self) -> dict:
+        """Every env's pose [x, y, yaw], l_min (m) and goal [x, y] (dense (N, ...) arrays)."""
+        sim = self.sim
+        return {"pose": sim.pose.copy(), "l_min": sim.scan.min(axis=1), "goal": sim.goal.copy()}
 
     def step(self, actions):
         if not self._all_ready:  # pose and goal would both be (0, 0): a +100 "goal" out of nothing

@@ -35,3 +35,4 @@ def test_restored_state_steps_on_like_the_original(make):
     act = np.full(a.action_space.shape, -0.2)
     ra, rb = a.step(act), b.step(act)
     assert np.array_equal(ra[0], rb[0]) and np.array_equal(ra[1], rb[1])
+    assert np.array_equal(a.reset()[0], b.reset()[0])  # the unseeded reset continues the restored stream
