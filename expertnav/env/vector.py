@@ -25,6 +25,30 @@ from expertnav.worlds import World
 END_CODES = ("", "goal", "collision", "timeout")  #: info["end"] values
 
 
+def check_reset_mask(mask, n: int) -> np.ndarray:
+    """``options["reset_mask"]`` checked as gymnasium's SyncVectorEnv checks it: a bool ndarray (n,)
+    with at least one True (TypeError / ValueError otherwise)."""
+    if not isinstance(mask, np.ndarray):
+        raise TypeError(f"options['reset_mask'] must be a numpy array, got {type(mask)}")
+    if mask.shape != (n,):
+        raise ValueError(f"options['reset_mask'] must have shape ({n},), got {mask.shape}")
+    if mask.dtype != np.bool_:
+        raise TypeError(f"options['reset_mask'] must have dtype=np.bool_, got {mask.dtype}")
+    if not mask.any():
+        raise ValueError("options['reset_mask'] must select at least one env")
+    return mask.copy()
+
+
+def _rows(x, mask: Optional[np.ndarray]):
+    """start / goal rows for the reset envs: all N rows, or with a reset_mask either the masked
+    envs' rows (K, ...) or N rows of which the masked ones are taken."""
+    if x is None or mask is None:
+        return x
+    x = np.asarray(x, dtype=np.float64)
+    k = int(mask.sum())
+    return x[mask] if x.ndim == 2 and x.shape[0] == mask.size and k != mask.size else x
+
+
 class NavVectorEnv(VectorEnv):
     """N robots, one batched simulator. Observations (N, 24) float32, actions (N, 2) in [-1, 1]."""
 
@@ -67,10 +91,16 @@ class NavVectorEnv(VectorEnv):
         return [as_seed(s, f"seed[{k}]") for k, s in enumerate(seeds)]
 
     def reset(self, *, seed: Optional[int | Sequence[Optional[int]]] = None, options: Optional[dict] = None):
+        """Reset every env, or with ``options["reset_mask"]`` (bool (N,)) only those, and return all
+        N observations. ``seed``: None (continue each env's stream), an int s (env k gets s + k) or
+        one int-or-None per env; with a mask only the masked envs' seeds are used. ``options``
+        ``start`` (N or K, 3) / ``goal`` (N or K, 2) fix the reset envs' start pose and goal."""
+        options = options or {}
+        mask = None if options.get("reset_mask") is None else check_reset_mask(options["reset_mask"], self.num_envs)
         seeds = self._seeds(seed)
         # an int seeds np_random too (as VectorEnv does); a sequence leaves it as it is
         super().reset(seed=seeds[0] if isinstance(seed, numbers.Integral) else None)
-        sel = np.ones(self.num_envs, dtype=bool)
+        sel = np.ones(self.num_envs, dtype=bool) if mask is None else mask
         none = np.array([s is None for s in seeds])
         fresh = np.flatnonzero(sel & none & ~self._ready)
         if fresh.size:  # never reset and no seed: draw one from np_random, as NavEnv.reset() does
@@ -80,8 +110,7 @@ class NavVectorEnv(VectorEnv):
         give = sel & ~none
         if give.any():  # the other envs continue their own streams, as autoreset does
             self.sim.seed([seeds[k] for k in np.flatnonzero(give).tolist()], mask=give)
-        options = options or {}
-        obs = self.sim.reset(start=options.get("start"), goal=options.get("goal"))
+        obs = self.sim.reset(mask=mask, start=_rows(options.get("start"), mask), goal=_rows(options.get("goal"), mask))
         self._ready |= sel
         self._all_ready = bool(self._ready.all())
         return obs.copy(), self._reset_info()
