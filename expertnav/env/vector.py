@@ -59,6 +59,9 @@ class NavVectorEnv(VectorEnv):
                  render_mode: Optional[str] = None, **sim_kwargs):
         if isinstance(num_envs, (bool, np.bool_)) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r} "
+                             "(for a window, wrap the env in gymnasium.wrappers.vector.HumanRendering)")
         self.num_envs = int(num_envs)
         self.sim = BatchSim(world, self.num_envs, sim_config or SimConfig(**sim_kwargs), goal_distance=goal_distance)
         self.reward_fn = reward_fn or sparse_reward
@@ -159,14 +162,16 @@ class NavVectorEnv(VectorEnv):
         self._ready[:] = True
         self._all_ready = True
 
-    def render(self):
+    def render(self) -> Optional[tuple[np.ndarray, ...]]:
+        """One (H, W, 3) uint8 frame per env, as SyncVectorEnv.render returns them (None without a
+        render_mode); gymnasium's vector HumanRendering and RecordVideo tile them."""
         if self.render_mode != "rgb_array":
             return None
         from expertnav.env.render import Renderer
 
         if self._renderer is None:
             self._renderer = Renderer(self.sim.world)
-        return self._renderer.draw(self.sim, 0, None)
+        return tuple(self._renderer.draw(self.sim, k, None) for k in range(self.num_envs))
 
     def close_extras(self, **kwargs):
         self._renderer = None
