@@ -7,6 +7,7 @@ last observation of the finished one, as in gymnasium's SyncVectorEnv SAME_STEP 
 
 from __future__ import annotations
 
+import dataclasses
 import numbers
 from typing import Optional, Sequence
 
@@ -49,21 +50,38 @@ def _rows(x, mask: Optional[np.ndarray]):
     return x[mask] if x.ndim == 2 and x.shape[0] == mask.size and k != mask.size else x
 
 
+def _with_episode_steps(cfg: SimConfig, max_episode_steps, explicit: bool) -> SimConfig:
+    """``cfg`` with ``max_steps = max_episode_steps`` (gymnasium's name, which make_vec passes:
+    the registered 500 when the caller gives none). A ``max_steps`` given as well must agree."""
+    m = max_episode_steps
+    if isinstance(m, (bool, np.bool_)) or not isinstance(m, numbers.Integral) or m < 1:
+        raise ValueError(f"max_episode_steps must be an integer >= 1 (the simulator always truncates), got {m!r}")
+    if explicit and cfg.max_steps != m:
+        raise ValueError(f"max_episode_steps={m} and max_steps={cfg.max_steps} disagree; gymnasium.make_vec passes "
+                         f"the registered max_episode_steps when none is given, so set the episode length with "
+                         f"max_episode_steps alone (or both to the same value)")
+    return dataclasses.replace(cfg, max_steps=int(m))
+
+
 class NavVectorEnv(VectorEnv):
     """N robots, one batched simulator. Observations (N, 24) float32, actions (N, 2) in [-1, 1]."""
 
     metadata = {"render_modes": ["rgb_array"], "autoreset_mode": AutoresetMode.SAME_STEP, "render_fps": 10}
+    _spec = None
 
     def __init__(self, num_envs: int = 4, world: World | str = "training_arena", reward_fn: Optional[RewardFn] = None,
                  sim_config: Optional[SimConfig] = None, goal_distance: Optional[tuple[float, float]] = None,
-                 render_mode: Optional[str] = None, **sim_kwargs):
+                 render_mode: Optional[str] = None, max_episode_steps: Optional[int] = None, **sim_kwargs):
         if isinstance(num_envs, (bool, np.bool_)) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r} "
                              "(for a window, wrap the env in gymnasium.wrappers.vector.HumanRendering)")
         self.num_envs = int(num_envs)
-        self.sim = BatchSim(world, self.num_envs, sim_config or SimConfig(**sim_kwargs), goal_distance=goal_distance)
+        cfg = sim_config or SimConfig(**sim_kwargs)
+        if max_episode_steps is not None:
+            cfg = _with_episode_steps(cfg, max_episode_steps, sim_config is not None or "max_steps" in sim_kwargs)
+        self.sim = BatchSim(world, self.num_envs, cfg, goal_distance=goal_distance)
         self.reward_fn = reward_fn or sparse_reward
         self.single_observation_space = observation_space()
         self.single_action_space = action_space()
@@ -75,6 +93,17 @@ class NavVectorEnv(VectorEnv):
         # env k reset (or restored) at least once: it may step, and an unseeded reset continues its stream
         self._ready = np.zeros(self.num_envs, dtype=bool)
         self._all_ready = False
+
+    @property
+    def spec(self):
+        """The EnvSpec make_vec sets, its ``max_episode_steps`` the simulator's ``max_steps``."""
+        return self._spec
+
+    @spec.setter
+    def spec(self, spec) -> None:
+        if spec is not None and spec.max_episode_steps != self.sim.cfg.max_steps:
+            spec = dataclasses.replace(spec, max_episode_steps=self.sim.cfg.max_steps)
+        self._spec = spec
 
     def _seeds(self, seed) -> list[Optional[int]]:
         """One seed (or None) per env: None -> all None; s -> s, s + 1, ...; else a sequence of N."""
