@@ -32,6 +32,7 @@ from expertnav.checkpoint import atomic_torch_save, save_policy_checkpoint, torc
 from expertnav.config import Config, ConfigError, load_config, to_dict
 from expertnav.controllers import go_to_goal
 from expertnav.env import NavVectorEnv
+from expertnav.env.vector import real_next_obs
 from expertnav.nstep import NStepAccumulator, nstep_episodes
 from expertnav.rewards import reward_from_config
 from expertnav.rollout import rollout_pairs
@@ -285,14 +286,12 @@ class Trainer:
                 self.env.sim.goal_distance = self.goal_distance()
                 a = self._act(self.obs)
                 next_obs, r, term, trunc, info = self.env.step(a)
-                real_next = next_obs
-                if "final_obs" in info:
-                    real_next = np.where(info["_final_obs"][:, None], info["final_obs"], next_obs)
+                real_next = real_next_obs(next_obs, info)  # the finished envs' final observations
                 # a truncation bootstraps: only goal and collision are terminal (done = 1)
                 self.H.add(**self.nstep.push(self.obs, a, r, real_next, term, trunc))
                 self.ep_return += r
                 for k in np.flatnonzero(term | trunc):
-                    code = int(info["end"][k])
+                    code = int(info["final_info"]["end"][k])
                     self.window[("", "goal", "collision", "timeout")[code]] += 1
                     self.window["returns"].append(float(self.ep_return[k]))
                     self.recent.append(code)

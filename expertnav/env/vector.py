@@ -1,8 +1,38 @@
 """NavVectorEnv: the native batched gymnasium VectorEnv over one BatchSim (no per-env loop).
 
-Autoreset is SAME_STEP: when an env's episode ends, the returned observation is already the
-first of its next episode, and ``info["final_obs"]`` (masked by ``info["_final_obs"]``) holds the
-last observation of the finished one, as in gymnasium's SyncVectorEnv SAME_STEP mode.
+Env k behaves as a :class:`~expertnav.env.NavEnv` seeded ``s + k`` under gymnasium's
+SyncVectorEnv with ``autoreset_mode=SAME_STEP`` (tested against it), with one simulator step
+for all N envs.
+
+**Autoreset (SAME_STEP).** When env k's episode ends (terminated: goal or collision; truncated:
+``max_steps``), it resets inside the same step: ``obs[k]`` is the first observation of its next
+episode, and the step's ``info`` carries, exactly as SyncVectorEnv's SAME_STEP mode does,
+
+- ``final_obs``: object array (N,), the last observation (24,) of each finished episode, None
+  for the envs that did not finish; ``_final_obs``: bool (N,), which envs finished;
+- ``final_info``: the finished episodes' per-env info, a dict of arrays (N, ...) whose rows of
+  unfinished envs are zero, each key with its ``_key`` mask; ``_final_info``: bool (N,);
+
+and none of these keys when no episode ended. ``final_info["end"]`` says why, as an index into
+:data:`END_CODES` (1 goal, 2 collision, 3 timeout). :func:`real_next_obs` gives the dense (N, 24)
+next observations of the step's transitions (final_obs rows in place of the reset ones).
+
+**Per-env info** (dense arrays over all N envs, no ``_key`` masks: every env has every key):
+``pose`` (N, 3) [x, y, yaw], ``l_min`` (N,) m, ``v``, ``w`` (N,) the executed command, and
+``goal`` (N, 2) the goal position. Like ``obs``, they describe each env's current episode: for an
+env that just reset, its new start (pose, l_min of the new scan, v = w = 0, the new goal); the
+finished episode's values are in ``final_info``. ``reset()`` returns ``pose``, ``l_min``, ``goal``.
+
+**Seeding.** ``reset(seed=s)`` seeds env k with ``s + k`` (and ``np_random`` with s); a sequence
+gives one seed per env, None entries continuing that env's stream; ``reset()`` continues every
+env's own stream, as autoreset and ``NavEnv.reset()`` do (an env never reset draws its seed from
+``np_random``). ``options["reset_mask"]`` (bool (N,)) resets only those envs; ``options``
+``start`` / ``goal`` fix the start pose / goal of the envs reset.
+
+**Checks.** step() before reset() raises gymnasium's ResetNeeded; non-finite actions raise
+ValueError naming the env rows (finite ones are clipped to [-1, 1]); a ``reward_fn`` must return
+shape (N,). ``render()`` (render_mode 'rgb_array') returns one frame per env, as SyncVectorEnv.
+``max_episode_steps`` (which make_vec passes) sets ``SimConfig.max_steps``.
 """
 
 from __future__ import annotations
@@ -23,7 +53,19 @@ from expertnav.env.nav_env import (RESET_NEEDED, RewardFn, action_space, as_seed
 from expertnav.sim import BatchSim
 from expertnav.worlds import World
 
-END_CODES = ("", "goal", "collision", "timeout")  #: info["end"] values
+END_CODES = ("", "goal", "collision", "timeout")  #: info["final_info"]["end"] values
+
+
+def real_next_obs(next_obs: np.ndarray, info: dict) -> np.ndarray:
+    """The next observation (N, 24) of each env's transition in this step: ``next_obs``, except
+    that an env that finished (and so reset) gets its ``info["final_obs"]`` row (a new array
+    then; ``next_obs`` itself when no env finished)."""
+    if "final_obs" not in info:
+        return next_obs
+    done = info["_final_obs"]
+    out = next_obs.copy()
+    out[done] = np.stack(info["final_obs"][done])
+    return out
 
 
 def check_reset_mask(mask, n: int) -> np.ndarray:
@@ -169,16 +211,28 @@ class NavVectorEnv(VectorEnv):
                                  f"got shape {rew.shape}")
         terminated = goal | collision
         done = terminated | truncated
+        obs = res.obs
+        if not done.any():
+            info = {"pose": res.pose, "l_min": res.l_min, "v": res.vw[:, 0], "w": res.vw[:, 1],
+                    "goal": sim.goal.copy()}
+            return obs, rew, terminated, truncated, info
+        idx = np.flatnonzero(done)
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        final_obs[idx] = np.fromiter(obs[idx], dtype=object, count=idx.size)  # row copies
         end = goal.astype(np.int64)  # END_CODES index; the three flags exclude each other
         end[collision] = 2
         end[truncated] = 3
-        info = {"pose": res.pose, "l_min": res.l_min, "v": res.vw[:, 0], "w": res.vw[:, 1],
-                "goal": sim.goal.copy(), "end": end}
-        obs = res.obs
-        if done.any():
-            info["final_obs"] = obs
-            info["_final_obs"] = done
-            obs = sim.reset(mask=done).copy()
+        d2 = done[:, None]
+        final_info = {"pose": np.where(d2, res.pose, 0.0), "l_min": np.where(done, res.l_min, 0.0),
+                      "v": np.where(done, res.vw[:, 0], 0.0), "w": np.where(done, res.vw[:, 1], 0.0),
+                      "goal": np.where(d2, sim.goal, 0.0), "end": end}
+        final_info.update({f"_{k}": done for k in list(final_info)})
+        obs = sim.reset(mask=done).copy()
+        l_min = res.l_min.copy()
+        l_min[idx] = sim.scan[idx].min(axis=1)
+        info = {"pose": sim.pose.copy(), "l_min": l_min, "v": sim.last_cmd[:, 0].copy(),
+                "w": sim.last_cmd[:, 1].copy(), "goal": sim.goal.copy(),
+                "final_obs": final_obs, "_final_obs": done, "final_info": final_info, "_final_info": done}
         return obs, rew, terminated, truncated, info
 
     def state_dict(self) -> dict:

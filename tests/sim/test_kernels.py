@@ -292,7 +292,8 @@ def test_env_commands_and_reward_fast_paths():
         a = rng.uniform(-1, 1, (5, 2)).astype(np.float32)
         ra, rb = fast.step(a), slow.step(a)
         assert np.array_equal(ra[0], rb[0]) and np.array_equal(ra[1], rb[1]) and ra[1].dtype == np.float64
-        assert np.array_equal(ra[4]["end"], rb[4]["end"])
+        fa, fb = ra[4].get("final_info"), rb[4].get("final_info")  # why episodes ended, where some did
+        assert (fa is None) == (fb is None) and (fa is None or np.array_equal(fa["end"], fb["end"]))
         seen |= set(ra[1].tolist())
         s0, s1 = (e.step(a[0]) for e in single)
         assert s0[1] == s1[1] and type(s0[1]) is float and np.array_equal(s0[0], s1[0])
