@@ -1,4 +1,23 @@
-"""NavEnv: one robot as a gymnasium.Env over a BatchSim of size 1."""
+"""NavEnv: one robot as a gymnasium.Env over a BatchSim of size 1.
+
+- **Spaces**: observation Box(24) float32 (eq 15: 20 lidar bags, delta, theta, v_{t-1},
+  w_{t-1}); action Box(-1, 1, (2,)), executed as v = (a0 + 1) / 2 m/s, w = a1 rad/s. Finite
+  actions outside [-1, 1] are clipped; a non-finite one (NaN, +-inf) raises ValueError before
+  the simulator steps (it would put NaN in the pose for the rest of the episode).
+- **Episodes**: terminated at the goal (delta < 0.3 m) or a collision, truncated at
+  ``SimConfig.max_steps`` (500). ``gymnasium.make`` adds TimeLimit at the registered
+  ``max_episode_steps=500`` (or the ``max_episode_steps`` given to it): an episode ends at the
+  smaller of the two, so a longer one needs both ``max_steps`` and ``max_episode_steps``.
+- **Order**: ``step()`` before the first ``reset()`` (or :meth:`NavEnv.load_state_dict`) raises
+  gymnasium's ResetNeeded.
+- **Seeding**: ``reset(seed=s)`` (a non-negative int; numpy integers too) reseeds the env's own
+  stream; ``reset()`` continues it, except the very first reset, which draws a seed from
+  ``np_random``. Env k of :class:`~expertnav.env.NavVectorEnv` seeded s is this env seeded s + k.
+- **Reward**: ``reward_fn(obs, vw, next_obs, goal, collision)`` gets batches of one and must return
+  one reward (shape (1,) or a scalar; else ValueError); the default is the eq 18 terminals.
+- **info**: reset: ``pose``, ``l_min``, ``goal``; step: also ``v``, ``w`` (the executed command) and
+  ``end`` (None, 'goal', 'collision' or 'timeout').
+"""
 
 from __future__ import annotations
 
