@@ -7,7 +7,7 @@ from expertnav.config import SimConfig
 from expertnav.sim import BatchSim
 from expertnav.sim.geometry import obstacles_to_primitives
 from expertnav.sim.lidar import BEAM_ANGLES, bag_scan, cast_numpy, channel_slopes
-from expertnav.worlds import Obstacle, load_world, parse_world
+from expertnav.worlds import Obstacle, parse_world
 
 
 def _cast(kernel, pose, obstacles, mode="2d", z0=0.3):
