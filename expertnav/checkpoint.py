@@ -33,12 +33,13 @@ from __future__ import annotations
 import dataclasses
 import os
 import pickle
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
 import torch
+
+from expertnav.fileio import atomic_write
 
 FORMAT = "expertnav-policy/1"
 LATEST = Path("checkpoints") / "latest.pt"  #: relative to a run folder
@@ -109,29 +110,10 @@ def save_policy_checkpoint(path: str | os.PathLike, actor: torch.nn.Module, conf
 
 
 def atomic_torch_save(obj, path: str | os.PathLike) -> Path:
-    """torch.save to a temp file in the same folder, fsync, then rename over ``path``: a crash at
-    any moment leaves either the old file or the new one, never half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            torch.save(obj, f)
-            f.flush()
-            os.fsync(f.fileno())
-        try:  # mkstemp creates 0600: keep the mode of the file replaced, else the usual 0644 (a ROS
-            mode = path.stat().st_mode & 0o777  # node running as another user must read the policy)
-        except FileNotFoundError:
-            mode = 0o644
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+    """torch.save to ``path`` atomically (:func:`expertnav.fileio.atomic_write`): a crash at any
+    moment leaves either the old file or the new one, never half a file; mode 0644, or the mode of
+    the file replaced (a ROS node running as another user must read the policy)."""
+    return atomic_write(path, lambda f: torch.save(obj, f), binary=True)
 
 
 def torch_load(path: str | os.PathLike, weights_only: bool = True) -> Any:

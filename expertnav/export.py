@@ -16,13 +16,11 @@ scan, pose and goal the way the simulator does.
 
 from __future__ import annotations
 
-import contextlib
 import datetime as _dt
 import hashlib
 import json
 import math
 import os
-import tempfile
 import warnings
 from pathlib import Path
 from typing import Any, Optional
@@ -32,6 +30,7 @@ from torch import nn
 
 from expertnav import constants as C
 from expertnav.checkpoint import load_actor, resolve_checkpoint
+from expertnav.fileio import atomic_write, new_file_mode
 
 OPSET = 17
 INPUT_NAME = "obs"
@@ -156,60 +155,28 @@ def export_onnx(run_dir: str | os.PathLike, onnx_path: str | os.PathLike) -> Pat
     ckpt = resolve_checkpoint(run_dir)
     actor, meta = load_actor(ckpt)
     onnx_path = Path(onnx_path)
-    onnx_path.parent.mkdir(parents=True, exist_ok=True)
     model = ExportedPolicy(actor).eval()
     example = torch.zeros(2, C.OBS_DIM, dtype=torch.float32)
 
-    def write_onnx(tmp: str) -> None:
+    def write_onnx(f) -> None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
             kw = dict(input_names=[INPUT_NAME], output_names=list(OUTPUT_NAMES), opset_version=OPSET,
                       dynamic_axes={INPUT_NAME: {0: "N"}, "action": {0: "N"}, "cmd": {0: "N"}})
             try:
-                torch.onnx.export(model, (example,), tmp, dynamo=False, **kw)
+                torch.onnx.export(model, (example,), f, dynamo=False, **kw)
             except TypeError:  # a torch without the dynamo switch
-                torch.onnx.export(model, (example,), tmp, **kw)
+                torch.onnx.export(model, (example,), f, **kw)
 
-    _write_atomically(onnx_path, write_onnx)
+    # a new file's mode (0o666 less the umask) even over an older export, so that a ROS node
+    # running as another user can read them
+    atomic_write(onnx_path, write_onnx, binary=True, mode=new_file_mode())
     side = sidecar(meta, ckpt, onnx_path)
     side["onnx_sha256"] = _sha256(onnx_path)
 
-    def write_sidecar(tmp: str) -> None:
-        with open(tmp, "w") as f:
-            json.dump(_jsonable(side), f, indent=2, allow_nan=False)
-            f.write("\n")
-
-    _write_atomically(sidecar_path(onnx_path), write_sidecar)
+    text = json.dumps(_jsonable(side), indent=2, allow_nan=False) + "\n"
+    atomic_write(sidecar_path(onnx_path), lambda f: f.write(text), mode=new_file_mode())
     return onnx_path
-
-
-def _new_file_mode() -> int:
-    """The mode ``open(path, "w")`` gives a new file: 0o666 less the umask (mkstemp's is 0o600)."""
-    umask = os.umask(0o022)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
-def _write_atomically(path: Path, write) -> None:
-    """``write(tmp)`` to a temp file next to ``path``, give it the mode of a newly created file
-    (:func:`_new_file_mode`, so that a ROS node running as another user can read it) and rename it
-    to ``path``. On error the temp file is removed, and an OSError names ``path``, not the temp file."""
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        os.close(fd)
-        write(tmp)
-        os.chmod(tmp, _new_file_mode())
-        os.replace(tmp, path)
-    except BaseException as e:
-        if tmp is not None:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-        if isinstance(e, OSError):
-            if e.errno is None:
-                raise OSError(f"cannot write {path}: {e}") from e
-            raise type(e)(e.errno, e.strerror, str(path)) from e
-        raise
 
 
 def _jsonable(o: Any) -> Any:

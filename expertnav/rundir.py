@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Optional
+
+from expertnav.fileio import atomic_write
 
 try:
     import fcntl
@@ -93,7 +94,7 @@ def _trim_metrics(path: Path, step: int) -> Optional[dict]:
             kept.append(line)
             if rec.get("kind") == "eval" and rec.get("step") == step:
                 last_eval = rec
-    _replace(path, "".join(f"{line}\n" for line in kept).encode())
+    atomic_write(path, lambda f: f.writelines(f"{line}\n" for line in kept))  # keeps the file's mode
     return last_eval
 
 
@@ -106,8 +107,7 @@ def _trim_events(tb: Path, step: int, updates: int) -> None:
     from tensorboard.backend.event_processing.event_file_loader import LegacyEventFileLoader
     from tensorboard.summary.writer.record_writer import RecordWriter
 
-    tmp = files[0].with_name(f".{files[0].name}.tmp")
-    with open(tmp, "wb") as f:
+    def write(f) -> None:
         writer, version_written = RecordWriter(f), False
         for path in files:
             for ev in LegacyEventFileLoader(str(path)).Load():  # stops at a truncated last record
@@ -126,16 +126,7 @@ def _trim_events(tb: Path, step: int, updates: int) -> None:
                 elif ev.step > step:  # session logs and the like from after the checkpoint
                     continue
                 writer.write(ev.SerializeToString())
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, files[0])
+
+    atomic_write(files[0], write, binary=True)
     for path in files[1:]:
         path.unlink()
-
-
-def _replace(path: Path, data: bytes) -> None:
-    """Write ``data`` over ``path`` atomically (temp file + rename), keeping its mode."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_bytes(data)
-    os.chmod(tmp, path.stat().st_mode & 0o777)
-    os.replace(tmp, path)

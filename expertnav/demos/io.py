@@ -9,59 +9,24 @@ or deletes input files.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Iterable
 
+from expertnav import fileio
 from expertnav.demos.schema import Demo, DemoError, validate_demo_dict
 
 
 def atomic_write(path: str | Path, chunks: Iterable[str]) -> Path:
-    """Write the text ``chunks`` to ``path`` atomically (temp file in the same folder + fsync +
-    ``os.replace``). On any error the temp file is removed and an existing ``path`` is untouched."""
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-    except (FileExistsError, NotADirectoryError):  # mkdir names the file in the way, or a path under it
-        blocker = next(p for p in [path.parent, *path.parent.parents] if p.exists() and not p.is_dir())
-        raise NotADirectoryError(f"cannot write {path}: {blocker} is a file, not a folder") from None
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            for chunk in chunks:
-                f.write(chunk)
-            f.flush()
-            os.fsync(f.fileno())
-        try:
-            mode = path.stat().st_mode & 0o777
-        except FileNotFoundError:
-            mode = 0o644
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    _fsync_dir(path.parent)
-    return path
+    """Write the text ``chunks`` to ``path`` atomically (:func:`expertnav.fileio.atomic_write`: temp
+    file in the same folder + fsync + ``os.replace``). On any error the temp file is removed and an
+    existing ``path`` is untouched."""
+    return fileio.atomic_write(path, lambda f: f.writelines(chunks))
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """:func:`atomic_write` of one string."""
     return atomic_write(path, (text,))
-
-
-def _fsync_dir(d: Path) -> None:
-    """Make the rename durable (best effort; not every platform can open a folder)."""
-    with contextlib.suppress(OSError):
-        fd = os.open(d, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
 
 
 def _json_chunks(d: dict) -> Iterable[str]:

@@ -13,6 +13,7 @@ import numpy as np
 
 from expertnav.config import SimConfig
 from expertnav.constants import MAX_EPISODE_STEPS, PAPER_COEFFICIENTS
+from expertnav.fileio import atomic_write, new_file_mode
 
 PolicyFn = Callable[[np.ndarray], np.ndarray]  #: obs (N, 24) float32 -> actor-space actions (N, 2)
 END_NAMES = {1: "goal", 2: "collision", 3: "timeout"}
@@ -49,12 +50,10 @@ def _finite(obj: Any) -> Any:
 
 
 def _write_json(obj: Any, path: Path) -> Path:
-    """Write ``obj`` as strict JSON (non-finite floats become null; a bare NaN never reaches the file)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(_finite(obj), indent=2, allow_nan=False) + "\n")
-    tmp.replace(path)
-    return path
+    """Write ``obj`` atomically as strict JSON (non-finite floats become null; a bare NaN never
+    reaches the file), with a new file's mode as ``write_text`` gives."""
+    text = json.dumps(_finite(obj), indent=2, allow_nan=False) + "\n"
+    return atomic_write(path, lambda f: f.write(text), mode=new_file_mode())
 
 
 def as_policy(policy: Any) -> PolicyFn:
