@@ -89,18 +89,13 @@ def evaluated(run: Path) -> bool:
 
 def _check_same_run(run: Path, cfg: Config) -> None:
     """Refuse a finished ``run`` trained with another config than ``cfg`` (device aside)."""
-    import yaml
-
     from expertnav.config import ConfigError
-    from expertnav.rundir import config_diff
+    from expertnav.rundir import changed_keys, stored_config
 
-    stored = run / "config.yaml"
-    if not stored.exists():
-        return
-    differ = [k for k in config_diff(yaml.safe_load(stored.read_text()) or {}, to_dict(cfg)) if k != "agent.device"]
+    stored = stored_config(run)
+    differ = "" if stored is None else changed_keys(stored, to_dict(cfg), allowed=("agent.device",))
     if differ:
-        keys = ", ".join(differ[:5]) + (f" and {len(differ) - 5} more" if len(differ) > 5 else "")
-        raise ConfigError(f"{run} holds a finished run whose config differs from this job's in {keys}; "
+        raise ConfigError(f"{run} holds a finished run whose config differs from this job's in {differ}; "
                           f"use another --out (or extend that run with `expertnav train --out {run} --resume "
                           f"--steps N`)")
 

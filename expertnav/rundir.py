@@ -68,6 +68,24 @@ def config_diff(a: Any, b: Any, prefix: str = "") -> list[str]:
     return [] if a == b else [prefix.rstrip(".") or "<config>"]
 
 
+def changed_keys(stored: Mapping, wanted: Mapping, allowed: tuple[str, ...] = RESUMABLE_CHANGES) -> str:
+    """The keys where a run's ``stored`` config dict differs from the ``wanted`` one, those in
+    ``allowed`` aside, as a phrase for an error message ('train.seed', or the first five and how
+    many more); '' when there are none."""
+    keys = [k for k in config_diff(stored, wanted) if k not in allowed]
+    return ", ".join(keys[:5]) + (f" and {len(keys) - 5} more" if len(keys) > 5 else "")
+
+
+def stored_config(run_dir: str | Path) -> Optional[dict]:
+    """The resolved config a run wrote (``RUN_DIR/config.yaml``) as a dict, or None if it has none."""
+    path = Path(run_dir) / "config.yaml"
+    if not path.is_file():
+        return None
+    import yaml
+
+    return yaml.safe_load(path.read_text()) or {}
+
+
 def trim_logs(run_dir: str | Path, step: int, updates: int) -> Optional[dict]:
     """Drop the ``metrics.jsonl`` records after env step ``step`` and the TensorBoard events after
     ``step`` / ``updates`` (per tag, see the module docstring). Returns the evaluation record

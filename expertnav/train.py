@@ -36,7 +36,7 @@ from expertnav.env.vector import real_next_obs
 from expertnav.nstep import NStepAccumulator, nstep_episodes
 from expertnav.rewards import reward_from_config
 from expertnav.rollout import rollout_pairs
-from expertnav.rundir import RESUMABLE_CHANGES, config_diff, run_files, run_lock, trim_logs
+from expertnav.rundir import changed_keys, run_files, run_lock, stored_config, trim_logs
 
 DEFAULT_CONFIG = Path(__file__).parent / "configs" / "ours_w_buffer.yaml"
 
@@ -207,10 +207,10 @@ class Trainer:
         st = torch_load(path, weights_only=False)
         if not isinstance(st, dict) or not {"agent", "config", "step"} <= set(st):
             raise ValueError(f"{path}: not a resume state written by expertnav train")
-        differ = [k for k in config_diff(st["config"], to_dict(self.cfg)) if k not in RESUMABLE_CHANGES]
+        differ = changed_keys(st["config"], to_dict(self.cfg))
         if differ:
             raise ConfigError(f"{self.out}: --resume with a configuration that differs from the run's checkpoint "
-                              f"in {', '.join(differ)}; start a new RUN_DIR or use the same config")
+                              f"in {differ}; start a new RUN_DIR or use the same config")
         self.agent.load_state_dict(st["agent"])
         self.H.load_state_dict(st["H"])
         self.sampler.rng, self.rng = st["sampler_rng"], st["rng"]
@@ -369,13 +369,11 @@ def _train(cfg: Config, out: Path, resume: bool, progress: bool, total_steps: Op
             raise ConfigError(f"{out}: --resume needs checkpoints/state.pt, the run's resume state, which this "
                               f"folder lacks (it holds {', '.join(found)}), so the run cannot be continued "
                               f"exactly; choose another --out")
-        if (out / "config.yaml").is_file():
-            differ = config_diff(yaml.safe_load((out / "config.yaml").read_text()) or {}, to_dict(cfg))
-            differ = [k for k in differ if k not in RESUMABLE_CHANGES]
-            if differ:
-                raise ConfigError(f"{out}: --resume of a run killed before its first checkpoint, with a "
-                                  f"configuration that differs in {', '.join(differ)}; use the same config "
-                                  f"or choose another --out")
+        stored = stored_config(out)
+        differ = "" if stored is None else changed_keys(stored, to_dict(cfg))
+        if differ:
+            raise ConfigError(f"{out}: --resume of a run killed before its first checkpoint, with a "
+                              f"configuration that differs in {differ}; use the same config or choose another --out")
         trim_logs(out, 0, 0)
         if progress:
             print(f"expertnav: no checkpoint in {out}; starting the run from step 0")
