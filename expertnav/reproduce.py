@@ -60,6 +60,7 @@ def ensure_demos(demos: Path, n: int, seed: int = 0) -> Path:
     import yaml
 
     from expertnav.demos.collect import collect
+    from expertnav.demos.io import atomic_write_text
     from expertnav.features import fit_dir, write_coefficients
 
     want = {"expert": "scripted", "world": "expert_hall", "n": int(n), "seed": int(seed)}
@@ -71,11 +72,11 @@ def ensure_demos(demos: Path, n: int, seed: int = 0) -> Path:
             raise ValueError(f"{demos} holds demonstrations collected with {have}, this job needs {want}; "
                              f"use another --out (a --quick job and a full one each need their own)")
     elif started.exists() or not any(demos.glob("*.json")):
-        demos.mkdir(parents=True, exist_ok=True)
-        started.write_text(yaml.safe_dump(want))
+        atomic_write_text(started, yaml.safe_dump(want))
         coeff.unlink(missing_ok=True)  # fitted on a part of the set
-        collect(expert="scripted", world="expert_hall", n=n, seed=seed, out=demos, overwrite=started.exists())
-        done.write_text(yaml.safe_dump(want))
+        # overwrite: a cut collection's files are this one's own names (the same seed writes them again)
+        collect(expert="scripted", world="expert_hall", n=n, seed=seed, out=demos, overwrite=True)
+        atomic_write_text(done, yaml.safe_dump(want))
         started.unlink()
     if not coeff.exists():
         write_coefficients(fit_dir(demos), coeff)
@@ -243,10 +244,10 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
     for m in names:
         for s in range(seeds):
             cfg = method_config(m, demos, budget, s, eval_episodes, quick=quick)
-            jobs.append((to_dict(cfg), out / "runs" / m / f"seed_{s}"))
-    for c, r in jobs:  # before any work: a folder holding other runs fails now, not hours later
-        if (r / "done.json").exists():
-            _check_same_run(r, from_dict(Config, c))
+            run = out / "runs" / m / f"seed_{s}"
+            if (run / "done.json").exists():  # before any work: a folder of other runs fails now, not hours later
+                _check_same_run(run, cfg)
+            jobs.append((to_dict(cfg), run))
     todo = [(c, r) for c, r in jobs if not ((r / "done.json").exists() and evaluated(r))]
     print(f"reproduce: {len(jobs)} runs ({len(jobs) - len(todo)} already finished), backend {backend}")
     if todo:
