@@ -12,6 +12,7 @@ from expertnav.evaluate.common import (GENERALIZATION_SEED, _load_demos, _torch_
 from expertnav.evaluate.plots import plot_fig4, plot_fig5
 from expertnav.evaluate.scenarios import default_generalization_world, evaluate_scenarios, generalization
 from expertnav.evaluate.tables import table4, table5
+from expertnav.rundir import stored_config
 from expertnav.worlds import World, load_world
 
 
@@ -149,11 +150,7 @@ def evaluate_run(run_dir: str | Path, demos, world: Optional[str] = None, episod
             meta = {"config": ck.get("config"), "coefficients": ck.get("coefficients")}
         except (FileNotFoundError, ValueError):
             meta = {}
-    config = meta.get("config") or {}
-    if not config and (run_dir / "config.yaml").is_file():
-        import yaml
-
-        config = yaml.safe_load((run_dir / "config.yaml").read_text()) or {}
+    config = meta.get("config") or stored_config(run_dir) or {}
     env = config.get("env") or {}
     kw.setdefault("train_world", env.get("world"))
     kw.setdefault("sim_config", env.get("sim"))
