@@ -79,13 +79,21 @@ def commands(actions, n: int, check_finite: bool = False) -> np.ndarray:
     return a
 
 
+def whole_number(x, least: int) -> Optional[int]:
+    """``x`` as a Python int if it is an integer (numpy's too; not a bool) >= ``least``, else None."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Integral) or x < least:
+        return None
+    return int(x)
+
+
 def as_seed(seed, what: str = "seed") -> Optional[int]:
     """``seed`` as a Python int (numpy integers too), or None; anything else raises ValueError."""
     if seed is None:
         return None
-    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
+    s = whole_number(seed, 0)
+    if s is None:
         raise ValueError(f"{what} must be a non-negative integer or None, got {seed!r}")
-    return int(seed)
+    return s
 
 
 def end_reason(res: StepResult, k: int) -> Optional[str]:

@@ -49,7 +49,7 @@ from gymnasium.vector.utils import batch_space
 from expertnav.config import SimConfig
 from expertnav.constants import R_COLLISION, R_GOAL
 from expertnav.env.nav_env import (RESET_NEEDED, RewardFn, action_space, as_seed, commands, observation_space,
-                                   sparse_reward)
+                                   sparse_reward, whole_number)
 from expertnav.sim import BatchSim
 from expertnav.worlds import World
 
@@ -95,14 +95,15 @@ def _rows(x, mask: Optional[np.ndarray]):
 def _with_episode_steps(cfg: SimConfig, max_episode_steps, explicit: bool) -> SimConfig:
     """``cfg`` with ``max_steps = max_episode_steps`` (gymnasium's name, which make_vec passes:
     the registered 500 when the caller gives none). A ``max_steps`` given as well must agree."""
-    m = max_episode_steps
-    if isinstance(m, (bool, np.bool_)) or not isinstance(m, numbers.Integral) or m < 1:
-        raise ValueError(f"max_episode_steps must be an integer >= 1 (the simulator always truncates), got {m!r}")
+    m = whole_number(max_episode_steps, 1)
+    if m is None:
+        raise ValueError(f"max_episode_steps must be an integer >= 1 (the simulator always truncates), "
+                         f"got {max_episode_steps!r}")
     if explicit and cfg.max_steps != m:
         raise ValueError(f"max_episode_steps={m} and max_steps={cfg.max_steps} disagree; gymnasium.make_vec passes "
                          f"the registered max_episode_steps when none is given, so set the episode length with "
                          f"max_episode_steps alone (or both to the same value)")
-    return dataclasses.replace(cfg, max_steps=int(m))
+    return dataclasses.replace(cfg, max_steps=m)
 
 
 class NavVectorEnv(VectorEnv):
@@ -114,7 +115,7 @@ class NavVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 4, world: World | str = "training_arena", reward_fn: Optional[RewardFn] = None,
                  sim_config: Optional[SimConfig] = None, goal_distance: Optional[tuple[float, float]] = None,
                  render_mode: Optional[str] = None, max_episode_steps: Optional[int] = None, **sim_kwargs):
-        if isinstance(num_envs, (bool, np.bool_)) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
+        if whole_number(num_envs, 1) is None:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r} "
