@@ -8,6 +8,8 @@
   ``SimConfig.max_steps`` (500). ``gymnasium.make`` adds TimeLimit at the registered
   ``max_episode_steps=500`` (or the ``max_episode_steps`` given to it): an episode ends at the
   smaller of the two, so a longer one needs both ``max_steps`` and ``max_episode_steps``.
+- **Reset options**: ``start`` (x, y, yaw) and ``goal`` (x, y), finite; any other key raises
+  ValueError, and a bad value leaves the env as it was.
 - **Order**: ``step()`` before the first ``reset()`` (or :meth:`NavEnv.load_state_dict`) raises
   gymnasium's ResetNeeded.
 - **Seeding**: ``reset(seed=s)`` (a non-negative int; numpy integers too) reseeds the env's own
@@ -31,7 +33,7 @@ from gymnasium.error import ResetNeeded
 
 from expertnav.config import SimConfig
 from expertnav.constants import MAX_RANGE, OBS_DIM, R_COLLISION, R_GOAL
-from expertnav.sim import BatchSim, StepResult
+from expertnav.sim import BatchSim, StepResult, fixed_rows
 from expertnav.worlds import World
 
 #: gymnasium's OrderEnforcing message; the envs raise gymnasium.error.ResetNeeded with it
@@ -46,8 +48,10 @@ def sparse_reward(obs, vw, next_obs, goal, collision) -> np.ndarray:
 
 
 def observation_space() -> gym.spaces.Box:
+    """Box(24) of eq 15. delta is bounded only by float32: a goal may be given anywhere
+    (``options["goal"]``), so no distance in metres bounds it."""
     low = np.array([0.0] * 20 + [0.0, -np.pi, 0.0, -1.0], dtype=np.float32)
-    high = np.array([MAX_RANGE] * 20 + [100.0, np.pi, 1.0, 1.0], dtype=np.float32)
+    high = np.array([MAX_RANGE] * 20 + [np.finfo(np.float32).max, np.pi, 1.0, 1.0], dtype=np.float32)
     return gym.spaces.Box(low, high, shape=(OBS_DIM,), dtype=np.float32)
 
 
@@ -84,6 +88,19 @@ def whole_number(x, least: int) -> Optional[int]:
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Integral) or x < least:
         return None
     return int(x)
+
+
+def reset_options(options: Optional[dict], known: tuple[str, ...]) -> dict:
+    """``options`` (None -> {}) with every key in ``known``; an unknown key (a typo such as
+    ``"Start"``, which would otherwise be ignored) raises ValueError naming the known ones."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+    unknown = sorted(str(k) for k in options if k not in known)
+    if unknown:
+        raise ValueError(f"reset options {unknown} are not known; known: {list(known)}")
+    return options
 
 
 def as_seed(seed, what: str = "seed") -> Optional[int]:
@@ -136,12 +153,13 @@ class NavEnv(gym.Env):
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None):
         seed = as_seed(seed)
+        options = reset_options(options, ("start", "goal"))
+        start = fixed_rows(options.get("start"), 1, 3, "options['start'] (x, y, yaw)")
+        goal = fixed_rows(options.get("goal"), 1, 2, "options['goal'] (x, y)")
         super().reset(seed=seed)
         if seed is None and not self._seeded:
             seed = int(self.np_random.integers(2**31))
-        options = options or {}
-        obs = self.sim.reset(seeds=None if seed is None else [seed],
-                             start=options.get("start"), goal=options.get("goal"))
+        obs = self.sim.reset(seeds=None if seed is None else [seed], start=start, goal=goal)
         self._seeded = True
         self._trail = [self.sim.pose[0, :2].copy()]
         info = {"pose": self.sim.pose[0].copy(), "l_min": float(self.sim.scan[0].min()),

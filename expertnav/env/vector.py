@@ -27,11 +27,12 @@ finished episode's values are in ``final_info``. ``reset()`` returns ``pose``, `
 gives one seed per env, None entries continuing that env's stream; ``reset()`` continues every
 env's own stream, as autoreset and ``NavEnv.reset()`` do (an env never reset draws its seed from
 ``np_random``). ``options["reset_mask"]`` (bool (N,)) resets only those envs; ``options``
-``start`` / ``goal`` fix the start pose / goal of the envs reset.
+``start`` / ``goal`` fix the start pose / goal of the envs reset; any other key raises ValueError.
 
 **Checks.** step() before reset() raises gymnasium's ResetNeeded; non-finite actions raise
 ValueError naming the env rows (finite ones are clipped to [-1, 1]); a ``reward_fn`` must return
-shape (N,). ``render()`` (render_mode 'rgb_array') returns one frame per env, as SyncVectorEnv.
+shape (N,); a non-finite or wrongly shaped ``start`` / ``goal`` raises ValueError before any
+env or stream changes. ``render()`` (render_mode 'rgb_array') returns one frame per env, as SyncVectorEnv.
 ``max_episode_steps`` (which make_vec passes) sets ``SimConfig.max_steps``.
 """
 
@@ -49,8 +50,8 @@ from gymnasium.vector.utils import batch_space
 from expertnav.config import SimConfig
 from expertnav.constants import R_COLLISION, R_GOAL
 from expertnav.env.nav_env import (RESET_NEEDED, RewardFn, action_space, as_seed, commands, observation_space,
-                                   sparse_reward, whole_number)
-from expertnav.sim import BatchSim
+                                   reset_options, sparse_reward, whole_number)
+from expertnav.sim import BatchSim, fixed_rows
 from expertnav.worlds import World
 
 END_CODES = ("", "goal", "collision", "timeout")  #: info["final_info"]["end"] values
@@ -87,7 +88,10 @@ def _rows(x, mask: Optional[np.ndarray]):
     envs' rows (K, ...) or N rows of which the masked ones are taken."""
     if x is None or mask is None:
         return x
-    x = np.asarray(x, dtype=np.float64)
+    try:
+        x = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        return x  # fixed_rows names the option
     k = int(mask.sum())
     return x[mask] if x.ndim == 2 and x.shape[0] == mask.size and k != mask.size else x
 
@@ -170,8 +174,11 @@ class NavVectorEnv(VectorEnv):
         N observations. ``seed``: None (continue each env's stream), an int s (env k gets s + k) or
         one int-or-None per env; with a mask only the masked envs' seeds are used. ``options``
         ``start`` (N or K, 3) / ``goal`` (N or K, 2) fix the reset envs' start pose and goal."""
-        options = options or {}
+        options = reset_options(options, ("start", "goal", "reset_mask"))
         mask = None if options.get("reset_mask") is None else check_reset_mask(options["reset_mask"], self.num_envs)
+        k = self.num_envs if mask is None else int(mask.sum())
+        start = fixed_rows(_rows(options.get("start"), mask), k, 3, "options['start'] (x, y, yaw)")
+        goal = fixed_rows(_rows(options.get("goal"), mask), k, 2, "options['goal'] (x, y)")
         seeds = self._seeds(seed)
         # an int seeds np_random too (as VectorEnv does); a sequence leaves it as it is
         super().reset(seed=seeds[0] if isinstance(seed, numbers.Integral) else None)
@@ -185,7 +192,7 @@ class NavVectorEnv(VectorEnv):
         give = sel & ~none
         if give.any():  # the other envs continue their own streams, as autoreset does
             self.sim.seed([seeds[k] for k in np.flatnonzero(give).tolist()], mask=give)
-        obs = self.sim.reset(mask=mask, start=_rows(options.get("start"), mask), goal=_rows(options.get("goal"), mask))
+        obs = self.sim.reset(mask=mask, start=start, goal=goal)
         self._ready |= sel
         self._all_ready = bool(self._ready.all())
         return obs.copy(), self._reset_info()

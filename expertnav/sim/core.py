@@ -34,6 +34,26 @@ from expertnav.sim.spawn import SpawnError, spawn_grid
 from expertnav.worlds import Obstacle, World, load_world
 
 
+def fixed_rows(x, k: int, width: int, name: str) -> Optional[np.ndarray]:
+    """``x`` (a fixed start pose or goal for ``k`` envs) as finite float64 rows ``(k, width)``, or None.
+
+    Any array holding ``k * width`` numbers is taken ((width,) for one env, (k, width), flat); a
+    wrong size, a non-number or a NaN / inf raises ValueError naming ``name``.
+    """
+    if x is None:
+        return None
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be numbers, {k} row(s) of {width}, got {x!r}") from None
+    if a.size != k * width:
+        raise ValueError(f"{name} must hold {k} row(s) of {width} numbers, got shape {a.shape}")
+    a = a.reshape(k, width)
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name} must be finite, got {a.tolist()}")
+    return a
+
+
 def wrap_angle(x):
     """Wrap angles to (-pi, pi]."""
     return np.pi - np.mod(np.pi - x, 2.0 * np.pi)
@@ -286,16 +306,15 @@ class BatchSim:
         """Reset the envs of ``mask`` (all by default) and return the whole batch's obs (N, 24).
 
         ``seeds`` reseeds those envs; ``start`` (K, 3) / ``goal`` (K, 2) fix their start pose and
-        goal (default: the world's fixed ones, else sampled with clearance and goal distance).
-        Movers are relocated unless ``place_movers`` is False.
+        goal (default: the world's fixed ones, else sampled with clearance and goal distance); they
+        must be finite (ValueError, with nothing changed). Movers are relocated unless ``place_movers`` is False.
         """
         idx = self._all if mask is None else np.flatnonzero(mask)
+        # checked before anything changes, so that a bad start or goal leaves the batch as it was
+        start = fixed_rows(start, idx.size, 3, "start (x, y, yaw)")
+        goal = fixed_rows(goal, idx.size, 2, "goal (x, y)")
         if seeds is not None:
             self.seed(seeds, None if mask is None else mask)
-        if start is not None:
-            start = np.asarray(start, dtype=np.float64).reshape(idx.size, 3)
-        if goal is not None:
-            goal = np.asarray(goal, dtype=np.float64).reshape(idx.size, 2)
         if idx.size == 0:
             return self.obs
         w = self.world
