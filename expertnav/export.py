@@ -57,7 +57,8 @@ def sidecar_path(onnx_path: str | os.PathLike) -> Path:
     return p.with_name(p.name + ".json")
 
 
-def _sha256(path: Path) -> str:
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of the file at ``path`` (the sidecar's ``onnx_sha256``, ``checkpoint_sha256``)."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
@@ -76,7 +77,7 @@ def sidecar(meta: dict, ckpt_path: Optional[Path] = None, onnx_path: Optional[Pa
     if ckpt_path is not None:
         ckpt_path = Path(ckpt_path).resolve()
         run_dir = ckpt_path.parent.parent if ckpt_path.parent.name == "checkpoints" else None
-        source = {"checkpoint": str(ckpt_path), "checkpoint_sha256": _sha256(ckpt_path),
+        source = {"checkpoint": str(ckpt_path), "checkpoint_sha256": file_sha256(ckpt_path),
                   "run_dir": None if run_dir is None else str(run_dir)}
     for key in ("step", "env_steps", "updates", "episodes"):
         if key in meta and isinstance(meta[key], (int, float)):
@@ -172,7 +173,7 @@ def export_onnx(run_dir: str | os.PathLike, onnx_path: str | os.PathLike) -> Pat
     # running as another user can read them
     atomic_write(onnx_path, write_onnx, binary=True, mode=new_file_mode())
     side = sidecar(meta, ckpt, onnx_path)
-    side["onnx_sha256"] = _sha256(onnx_path)
+    side["onnx_sha256"] = file_sha256(onnx_path)
 
     text = json.dumps(_jsonable(side), indent=2, allow_nan=False) + "\n"
     atomic_write(sidecar_path(onnx_path), lambda f: f.write(text), mode=new_file_mode())

@@ -168,6 +168,24 @@ def build_observation(ranges: Any, angle_min: float, angle_increment: float, pos
 
 
 # ----------------------------------------------------------------------------- policy
+def _read_sidecar(sp: Path, onnx_path: Path) -> dict:
+    """The sidecar ``sp`` of ``onnx_path``; ValueError if it is not JSON or describes another export
+    (its ``onnx_sha256`` is not the file's: a later export whose sidecar write failed, a copied file)."""
+    from expertnav.export import file_sha256
+
+    try:
+        meta = json.loads(sp.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"{sp}: not a JSON sidecar ({e})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{sp}: not a JSON sidecar (a {type(meta).__name__}, not an object)")
+    want = meta.get("onnx_sha256")
+    if want is not None and want != file_sha256(onnx_path):
+        raise ValueError(f"{sp} describes another export than {onnx_path} (its onnx_sha256 differs): "
+                         "export again with `expertnav export`, or remove the stale sidecar")
+    return meta
+
+
 class Policy:
     """A deterministic policy loaded from a checkpoint (PyTorch) or an ONNX file (onnxruntime).
 
@@ -207,7 +225,7 @@ class Policy:
         if "action" not in self._outputs:
             raise ValueError(f"{self.path}: no 'action' output (outputs: {self._outputs})")
         sp = sidecar_path(self.path)
-        self.meta = json.loads(sp.read_text()) if sp.is_file() else {}
+        self.meta = _read_sidecar(sp, self.path) if sp.is_file() else {}
         dim = (self.meta.get("observation") or {}).get("dim", C.OBS_DIM)
         if dim != C.OBS_DIM:
             raise ValueError(f"{sp}: observation dim {dim}, this expertnav uses {C.OBS_DIM}")

@@ -194,3 +194,38 @@ def test_unwritable_destination_is_named(run_dir, tmp_path, capsys):
         assert main(["export", str(run_dir), "--onnx", "/proc/p.onnx"]) == 2
         err = capsys.readouterr().err
         assert "'/proc/p.onnx'" in err and ".tmp" not in err and "Traceback" not in err
+
+
+def test_runtime_refuses_a_sidecar_of_another_export(run_dir, tmp_path, monkeypatch):
+    """An export whose sidecar write failed leaves the new .onnx beside the old sidecar; the
+    runtime must not feed the new network with the old file's description."""
+    from expertnav import export as ex
+    from expertnav.runtime import Policy
+
+    out = ex.export_onnx(run_dir, tmp_path / "p.onnx")
+    assert Policy(out).meta["onnx_sha256"] == ex.file_sha256(out)
+    old_side = ex.sidecar_path(out).read_text()
+
+    other = tmp_path / "other"
+    cfg = Config()
+    agent = make_agent(cfg.agent, seed=11)  # other weights, so another ONNX file
+    save_policy_checkpoint(other / "checkpoints" / "latest.pt", agent.actor, cfg, COEF, step=1)
+    real_write = ex.atomic_write
+
+    def failing_sidecar(path, *a, **kw):
+        if str(path).endswith(".json"):
+            raise OSError(28, "No space left on device", str(path))
+        return real_write(path, *a, **kw)
+
+    monkeypatch.setattr(ex, "atomic_write", failing_sidecar)
+    with pytest.raises(OSError):
+        ex.export_onnx(other, out)
+    assert ex.sidecar_path(out).read_text() == old_side  # the stale sidecar is still there
+    with pytest.raises(ValueError, match="another export"):
+        Policy(out)
+
+    ex.sidecar_path(out).write_text("{not json")
+    with pytest.raises(ValueError, match="not a JSON sidecar"):
+        Policy(out)
+    ex.sidecar_path(out).unlink()
+    assert Policy(out).meta == {}  # no sidecar at all: the network alone, as before
