@@ -12,8 +12,9 @@ builds the observation of eq 15 exactly as the simulator does (``BatchSim._sense
 1. the scan, any resolution and field of view, is binned into the simulator's 180 beams of
    1 deg over [-90, +90] deg (:func:`expertnav.scan.bin_scan`: each beam is the min of the raw
    readings in its bin; ROS REP 117: +inf = no return -> 10 m, -inf = too close -> 0 m, NaN =
-   invalid, skipped in its bin; readings above ``range_max`` count as no return; a bin with no
-   valid reading takes its nearest neighbour's value). The scan frame is the robot frame
+   invalid, skipped in its bin; finite readings above ``range_max`` are invalid too, as the
+   LaserScan message says, unless ``over_range_free``; a bin with no valid reading takes its
+   nearest neighbour's value, for gaps of at most ``MAX_GAP_DEG``). The scan frame is the robot frame
    (x forward, angles counter-clockwise, lidar at the body centre);
 2. bagged into 20 bags of 9 beams, each the min (:func:`expertnav.sim.lidar.bag_scan`);
 3. delta = |goal - (x, y)|, theta = atan2(goal - (x, y)) - yaw wrapped to (-pi, pi]
@@ -23,7 +24,9 @@ builds the observation of eq 15 exactly as the simulator does (``BatchSim._sense
 Pose and goal must be in the same frame (e.g. both in ``odom``).
 
 Inputs that cannot give a trustworthy command raise :class:`UnusableInput` (a ``ValueError``),
-never a command. The caller (the ROS node) then stops the robot. Refused:
+never a command. The caller (the ROS node) then stops the robot. :meth:`Policy.act` also raises
+:class:`ObstacleTooClose` (an UnusableInput) when the binned scan's minimum is below the collision
+threshold 0.3 m, a state the policy never acted in. Refused:
 
 - ranges that are not a 1-D array of numbers, or empty;
 - a non-finite ``angle_min`` or ``angle_increment``, or ``angle_increment == 0``;
@@ -31,10 +34,14 @@ never a command. The caller (the ROS node) then stops the robot. Refused:
   (``(n - 1) * |angle_increment| > 360 deg + |angle_increment| / 2``), or, where ``angle_max`` is
   given, ``n`` differs by more than 1 from ``(angle_max - angle_min) / angle_increment + 1``;
 - any negative finite range (-inf is REP 117's "too close" and is allowed);
-- no reading inside the front 180 deg, readings that cover less than half of it
-  (``MIN_FRONT_COVERAGE``, by angular span), or more than half of the front readings invalid:
-  NaN, or finite and below ``range_min`` where it is given (``MAX_NAN_FRACTION`` = 0.5, counted
-  over the readings at angles in [-90, +90] deg);
+- no reading inside the front 180 deg, valid readings that cover less than half of it
+  (``MIN_FRONT_COVERAGE``, from the first to the last 1-deg bin with a valid reading), a run of
+  more than 9 deg (``MAX_GAP_DEG``, one bag; or two angle increments for a sparser lidar) inside
+  it without a valid reading (a masked sector, a blind spot straight ahead: filling it from the
+  neighbours would show free space), or more than half of the front readings invalid: NaN,
+  finite and below ``range_min``, or finite and above ``range_max`` (``MAX_NAN_FRACTION`` = 0.5,
+  counted over the readings at angles in [-90, +90] deg). With ``over_range_free=True`` a finite
+  reading above ``range_max`` is no return (10 m) instead;
 - a pose (x, y, yaw), goal (x, y) or last command (v, w) with a wrong shape or a non-finite value.
 """
 
@@ -49,17 +56,24 @@ from typing import Any, Optional, Sequence
 import numpy as np
 
 from expertnav import constants as C
-from expertnav.scan import bin_scan
+from expertnav.scan import bin_readings, fill_empty_bins, longest_gap
 from expertnav.sim.core import wrap_angle
 from expertnav.sim.lidar import bag_scan
 
 MAX_NAN_FRACTION = 0.5  #: refuse a scan with more than this fraction of invalid (NaN) readings in the front 180 deg
-MIN_FRONT_COVERAGE = 0.5  #: refuse a scan whose readings span less than this fraction of the front 180 deg
+MIN_FRONT_COVERAGE = 0.5  #: refuse a scan whose valid readings span less than this fraction of the front 180 deg
+MAX_GAP_DEG = 9  #: refuse a scan with a longer run of front bins without a valid reading (one bag; or 2 increments)
 _TOL_DEG = 1e-6
 
 
 class UnusableInput(ValueError):
     """Inputs from which no command may be computed (the robot should stop)."""
+
+
+class ObstacleTooClose(UnusableInput):
+    """The scan's l_min is below the collision threshold (eta_l = 0.3 m): in training such a state
+    ended the episode as a collision, so the policy never learned to act in it (the robot should
+    stop, and a person drive it clear)."""
 
 
 # ----------------------------------------------------------------------------- validation
@@ -88,8 +102,13 @@ def _scalar(x: Any, name: str) -> float:
 def binned_scan(ranges: Any, angle_min: float, angle_increment: float, *, angle_max: Optional[float] = None,
                 range_min: Optional[float] = None, range_max: Optional[float] = None,
                 max_nan_fraction: float = MAX_NAN_FRACTION,
-                min_front_coverage: float = MIN_FRONT_COVERAGE) -> np.ndarray:
-    """Check a raw scan and bin it into the simulator's ``(180,)`` beams (m); see the module doc."""
+                min_front_coverage: float = MIN_FRONT_COVERAGE,
+                over_range_free: bool = False) -> np.ndarray:
+    """Check a raw scan and bin it into the simulator's ``(180,)`` beams (m); see the module doc.
+
+    ``over_range_free``: read finite ranges above ``range_max`` as no return (10 m) rather than as
+    invalid (the LaserScan message says to discard them; some filters write range_max + 1 for a
+    reading they removed, and some drivers for no return)."""
     try:
         r = np.asarray(ranges, dtype=np.float64)
     except (TypeError, ValueError):
@@ -121,25 +140,34 @@ def binned_scan(ranges: Any, angle_min: float, angle_increment: float, *, angle_
     n_front = int(front.sum())
     if n_front == 0:
         raise UnusableInput("scan: no reading in the front 180 deg ([-90, +90] deg)")
-    fa = ang[front]
-    coverage = min(180.0, float(fa.max() - fa.min()) + abs(math.degrees(inc))) / 180.0
-    if coverage < min_front_coverage:
-        raise UnusableInput(f"scan: readings cover {100 * coverage:.0f}% of the front 180 deg "
-                            f"(at least {100 * min_front_coverage:.0f}% needed)")
     rmax = None if range_max is None or not math.isfinite(float(range_max)) or float(range_max) <= 0 \
         else float(range_max)
     rmin = None if range_min is None or not math.isfinite(float(range_min)) else float(range_min)
     invalid = np.isnan(r)
     if rmin is not None:
         invalid |= finite & (r < rmin)  # REP 117: below range_min is not a measurement
+    if rmax is not None and not over_range_free:
+        invalid |= finite & (r > rmax)
     bad = float(invalid[front].mean())
     if bad > max_nan_fraction:
         raise UnusableInput(f"scan: {100 * bad:.0f}% of the {n_front} readings in the front 180 deg are invalid "
-                            f"(NaN or below range_min; more than {100 * max_nan_fraction:.0f}%)")
-    try:
-        return bin_scan(r, a0, inc, range_max=rmax, range_min=rmin)
-    except ValueError as e:
-        raise UnusableInput(f"scan: {e}") from None
+                            f"(NaN, below range_min{'' if over_range_free else ' or above range_max'}; "
+                            f"more than {100 * max_nan_fraction:.0f}%)")
+    bins = bin_readings(r, a0, inc, range_max=rmax, range_min=rmin, over_range_free=over_range_free)
+    have = ~np.isnan(bins)
+    if not have.any():
+        raise UnusableInput("scan: no valid reading in the front 180 deg")
+    filled = np.flatnonzero(have)
+    coverage = (filled[-1] - filled[0] + 1) / C.N_BEAMS  # bins are 1 deg
+    if coverage < min_front_coverage:
+        raise UnusableInput(f"scan: valid readings cover {100 * coverage:.0f}% of the front 180 deg "
+                            f"(at least {100 * min_front_coverage:.0f}% needed)")
+    gap, allowed = longest_gap(have), max(MAX_GAP_DEG, int(math.ceil(2.0 * abs(math.degrees(inc)))))
+    if gap > allowed:
+        start = int(filled[np.argmax(np.diff(filled))]) + 1 - 90
+        raise UnusableInput(f"scan: no valid reading over {gap} deg of the front ({start} to {start + gap} deg; "
+                            f"at most {allowed} deg may be filled from the neighbours)")
+    return fill_empty_bins(bins)
 
 
 def goal_vector(pose: Any, goal: Any) -> tuple[float, float]:
@@ -263,10 +291,17 @@ class Policy:
         return build_observation(ranges, angle_min, angle_increment, pose, goal, last_cmd, **scan_kw)
 
     def act(self, ranges: Any, angle_min: float, angle_increment: float, pose: Sequence[float],
-            goal: Sequence[float], last_cmd: Sequence[float], **scan_kw: Any) -> tuple[float, float]:
+            goal: Sequence[float], last_cmd: Sequence[float], *, min_clearance: Optional[float] = C.ETA_L,
+            **scan_kw: Any) -> tuple[float, float]:
         """Raw inputs -> (v m/s, w rad/s), clipped to [0, 1] x [-1, 1]. ``scan_kw``: ``angle_max``,
-        ``range_min``, ``range_max`` of the LaserScan (optional). Raises :class:`UnusableInput`."""
+        ``range_min``, ``range_max`` of the LaserScan (optional) and ``over_range_free`` (see
+        :func:`binned_scan`). Raises :class:`UnusableInput`; :class:`ObstacleTooClose` when the
+        binned scan's minimum is below ``min_clearance`` (m; None: no check)."""
         obs = self.observation(ranges, angle_min, angle_increment, pose, goal, last_cmd, **scan_kw)
+        l_min = float(obs[:C.N_BAGS].min())
+        if min_clearance is not None and l_min < min_clearance:
+            raise ObstacleTooClose(f"an obstacle is {l_min:.2f} m away (l_min < {min_clearance} m, "
+                                   "a collision in training)")
         cmd = self.command(obs)
         v, w = float(cmd[0]), float(cmd[1])
         if not (math.isfinite(v) and math.isfinite(w)):  # a broken network; never command it

@@ -13,9 +13,10 @@ Conventions (documented in ``docs/demos.md``):
   a 1e-3 deg tolerance so that readings on integer degrees land in the bin they start even when
   their angle went through the message's float32 ``angle_min`` and ``angle_increment``.
 - ROS REP 117: +inf (no return) -> the max range 10 m; -inf (too close to measure) -> 0 m; NaN
-  (invalid) -> skipped. Finite readings above ``range_max`` are treated as no return (10 m);
-  finite readings below ``range_min`` (or negative) are invalid and skipped. All values are
-  clipped to [0, 10] m.
+  (invalid) -> skipped. Finite readings above ``range_max`` are treated as no return (10 m) by
+  default (``over_range_free``; the robot runtime reads them as invalid, as the LaserScan message
+  says, unless told otherwise); finite readings below ``range_min`` (or negative) are invalid and
+  skipped. All values are clipped to [0, 10] m.
 - A bin with no valid reading (sparser sensor, narrower field of view, only NaN) takes the value
   of the nearest bin that has one (by angle; a tie takes the smaller range, the safer side). A
   scan with no valid reading in the front 180 deg raises ``ValueError``.
@@ -33,11 +34,13 @@ from expertnav.constants import MAX_RANGE, N_BEAMS
 _EDGE_TOL_DEG = 1e-3  #: bin-edge tolerance, deg (absorbs float32 angle_min and angle_increment)
 
 
-def bin_scan(ranges: np.ndarray, angle_min: float, angle_increment: float, range_max: Optional[float] = None,
-             range_min: Optional[float] = None) -> np.ndarray:
-    """Raw readings (R,) at ``angle_min + i * angle_increment`` (rad) -> (180,) float64 ranges, m.
+def bin_readings(ranges: np.ndarray, angle_min: float, angle_increment: float, range_max: Optional[float] = None,
+                 range_min: Optional[float] = None, over_range_free: bool = True) -> np.ndarray:
+    """Raw readings (R,) at ``angle_min + i * angle_increment`` (rad) -> (180,) float64 ranges, m,
+    NaN in a bin without a valid reading (no filling).
 
-    ``range_max`` / ``range_min`` (m) are the sensor's limits from the message (optional).
+    ``range_max`` / ``range_min`` (m) are the sensor's limits from the message (optional). A finite
+    reading above ``range_max`` is no return (10 m) with ``over_range_free``, else invalid (skipped).
     """
     r = np.asarray(ranges, dtype=np.float64).reshape(-1)
     if not math.isfinite(angle_min) or not math.isfinite(angle_increment) or angle_increment == 0:
@@ -51,11 +54,15 @@ def bin_scan(ranges: np.ndarray, angle_min: float, angle_increment: float, range
     val = r.copy()
     valid = ~np.isnan(val)
     no_return = np.isposinf(val)
+    finite = np.isfinite(r)
     if range_max is not None and math.isfinite(range_max):
-        no_return |= np.isfinite(val) & (val > range_max)
+        over = finite & (val > range_max)
+        if over_range_free:
+            no_return |= over
+        else:
+            valid &= ~over
     val[no_return] = MAX_RANGE
     val[np.isneginf(val)] = 0.0
-    finite = np.isfinite(r)
     valid &= ~(finite & (r < 0))
     if range_min is not None and math.isfinite(range_min):
         valid &= ~(finite & (r < range_min))
@@ -64,12 +71,34 @@ def bin_scan(ranges: np.ndarray, angle_min: float, angle_increment: float, range
 
     out = np.full(N_BEAMS, np.inf)
     np.minimum.at(out, k[valid], val[valid])
-    have = np.isfinite(out)
+    out[np.isinf(out)] = np.nan  # values are clipped to [0, 10]: inf only marks an empty bin
+    return out
+
+
+def bin_scan(ranges: np.ndarray, angle_min: float, angle_increment: float, range_max: Optional[float] = None,
+             range_min: Optional[float] = None, over_range_free: bool = True) -> np.ndarray:
+    """:func:`bin_readings` with every empty bin filled from its nearest neighbour: (180,) m.
+
+    Raises ValueError when no bin has a valid reading.
+    """
+    out = bin_readings(ranges, angle_min, angle_increment, range_max, range_min, over_range_free)
+    return fill_empty_bins(out)
+
+
+def fill_empty_bins(out: np.ndarray) -> np.ndarray:
+    """(180,) bins with NaN where empty -> every empty bin takes its nearest filled bin's value."""
+    have = ~np.isnan(out)
     if not have.any():
         raise ValueError("bin_scan: no valid reading in the front 180 deg")
     if not have.all():
         out = _fill_nearest(out, have)
     return out
+
+
+def longest_gap(have: np.ndarray) -> int:
+    """Length (bins) of the longest run of empty bins between the first and last filled ones."""
+    idx = np.flatnonzero(have)
+    return int(np.diff(idx).max()) - 1 if idx.size > 1 else 0
 
 
 def _fill_nearest(out: np.ndarray, have: np.ndarray) -> np.ndarray:

@@ -10,7 +10,7 @@ from expertnav.agents import make_agent
 from expertnav.checkpoint import save_policy_checkpoint
 from expertnav.config import Config, SimConfig
 from expertnav.constants import MAX_RANGE, action_to_command
-from expertnav.runtime import Policy, UnusableInput, build_observation
+from expertnav.runtime import ObstacleTooClose, Policy, UnusableInput, binned_scan, build_observation
 from expertnav.sim import BatchSim
 from expertnav.sim.lidar import bag_scan, cast_numpy, channel_slopes
 
@@ -205,7 +205,68 @@ def test_accepted_edge_cases(policy):
     assert 0.0 <= v <= 1.0 and -1.0 <= w <= 1.0
     good_kw = good()
     r = good_kw["ranges"].copy()
-    r[::3] = -np.inf  # REP 117 "too close" is a reading, not an error
-    policy.act(**_with(ranges=r))
+    r[::3] = -np.inf  # REP 117 "too close" is a reading (0 m), not an error of the scan...
+    obs = policy.observation(**_with(ranges=r))
+    assert obs[:20].min() == 0.0
+    with pytest.raises(ObstacleTooClose):  # ...but l_min 0 < 0.3 m: a collision in training, so no command
+        policy.act(**_with(ranges=r))
+    assert policy.act(**_with(ranges=r), min_clearance=None) is not None
     # LaserScan's usual off-by-one: angle_max = angle_min + n * increment
     policy.act(**good_kw, angle_max=good_kw["angle_min"] + 360 * good_kw["angle_increment"])
+
+
+# ----------------------------------------------------------------------------- blind sectors and over-range
+def _scan_deg(lo: float, hi: float, step: float, value: float = 8.0):
+    """Readings at lo, lo + step, ..., hi deg, all ``value`` m: (ranges, angle_min, increment) in rad."""
+    n = int(round((hi - lo) / step)) + 1
+    return np.full(n, value), lo * DEG, step * DEG, lo + step * np.arange(n)
+
+
+@pytest.mark.parametrize("case", ["blind_front_of_270", "nan_block_ahead", "below_range_min_ahead"])
+def test_blind_sector_ahead_is_refused_not_filled(case):
+    """Filling a 30-90 deg blind sector from its edges would show free space where nothing was seen."""
+    if case == "blind_front_of_270":  # a 270 deg lidar whose 90 deg blind sector faces forward
+        r, a0, inc, ang = _scan_deg(45.0, 315.0, 1.0)
+        kw = {}
+    else:
+        r, a0, inc, ang = _scan_deg(-90.0, 90.0, 0.5, 5.0)
+        block = np.abs(ang) <= 20.0
+        if case == "nan_block_ahead":
+            r[block] = np.nan
+        else:
+            r[block] = 0.01
+        kw = {"range_min": 0.05}
+    with pytest.raises(UnusableInput, match="no valid reading over"):
+        binned_scan(r, a0, inc, **kw)
+
+
+def test_small_gaps_and_sparse_lidars_are_still_filled():
+    r, a0, inc, ang = _scan_deg(-90.0, 90.0, 0.5, 5.0)
+    r[np.abs(ang - 10.0) <= 2.5] = np.nan  # 5 deg of NaN: filled from the neighbours, as before
+    assert np.all(binned_scan(r, a0, inc) == 5.0)
+    r, a0, inc, _ = _scan_deg(-90.0, 90.0, 6.0, 4.0)  # a sparse lidar: 5 empty bins between readings
+    assert np.all(binned_scan(r, a0, inc) == 4.0)
+
+
+def test_over_range_readings_are_invalid_unless_told_free():
+    """LaserScan: values above range_max are to be discarded (laser_filters writes range_max + 1)."""
+    r, a0, inc, ang = _scan_deg(-90.0, 90.0, 0.5, 2.0)
+    r[np.abs(ang) <= 3.0] = 4.5  # a small filtered-out patch ahead of a 4 m lidar
+    out = binned_scan(r, a0, inc, range_max=4.0)
+    assert np.all(out == 2.0)  # invalid: filled from the neighbours, not shown as 10 m of free space
+    free = binned_scan(r, a0, inc, range_max=4.0, over_range_free=True)
+    assert free.max() == MAX_RANGE and np.all(free[(free != 2.0)] == MAX_RANGE)
+    r[np.abs(ang) <= 60.0] = 4.5  # most of the front over range: refused, unless over range means free
+    with pytest.raises(UnusableInput, match="above range_max"):
+        binned_scan(r, a0, inc, range_max=4.0)
+    assert binned_scan(r, a0, inc, range_max=4.0, over_range_free=True).max() == MAX_RANGE
+
+
+def test_obstacle_inside_the_collision_threshold_stops(policy):
+    r = np.full(360, 3.0)
+    r[178:182] = 0.2  # 0.2 m straight ahead
+    kw = _with(ranges=r)
+    with pytest.raises(ObstacleTooClose, match="0.20 m"):
+        policy.act(**kw)
+    r[178:182] = 0.35
+    policy.act(**_with(ranges=r))  # outside the threshold: a command
