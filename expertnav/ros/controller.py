@@ -10,9 +10,14 @@ command is zero (stop) whenever:
 - no scan or no odometry has arrived yet (``waiting``), or the latest one arrived more than
   ``stale_s`` ago (``stale``). Ages are measured with the controller's clock on arrival
   (``time.monotonic``), not from message stamps, so unsynchronised robot clocks do not matter;
-- the goal's frame is not the odometry's frame (``refused``: this node does no tf lookups;
-  send the goal in the odometry frame, or leave ``frame_id`` empty);
-- the runtime refuses the inputs (:class:`expertnav.runtime.UnusableInput`: ``refused``).
+- the goal's frame is not the odometry's frame, or the goal has a frame and the odometry none
+  (``refused``: this node does no tf lookups; send the goal in the odometry frame, or leave its
+  ``frame_id`` empty);
+- an obstacle is closer than 0.3 m (``stop: obstacle``; :class:`expertnav.runtime.ObstacleTooClose`:
+  a collision in training, so the policy never acted there; drive the robot clear by hand);
+- the runtime refuses the inputs (:class:`expertnav.runtime.UnusableInput`: ``refused``);
+- :meth:`Controller.step` raises (a broken policy): the node sends zero, and the next
+  observation's last command is zero as well.
 
 Otherwise it is the policy's (v, w) (``driving``). The last command handed to the observation,
 (v_{t-1}, w_{t-1}), is the controller's own previous output (what was sent), zero after a stop.
@@ -26,7 +31,7 @@ import threading
 import time
 from typing import Any, Callable, Optional
 
-from expertnav.runtime import UnusableInput
+from expertnav.runtime import ObstacleTooClose, UnusableInput
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,11 +57,13 @@ class Controller:
     ``goal_reached``). ``clock``: seconds, monotonic (for tests).
     """
 
-    def __init__(self, policy: Any, stale_s: float = 0.5, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(self, policy: Any, stale_s: float = 0.5, clock: Callable[[], float] = time.monotonic,
+                 over_range_free: bool = False) -> None:
         if not stale_s > 0:
             raise ValueError(f"stale_s must be > 0, got {stale_s}")
         self.policy = policy
         self.stale_s = float(stale_s)
+        self.over_range_free = bool(over_range_free)
         self.clock = clock
         self._lock = threading.Lock()
         self._scan: Optional[tuple[Any, float, float, dict]] = None
@@ -107,7 +114,11 @@ class Controller:
         """Compute this tick's command (never raises for bad inputs: they stop the robot)."""
         with self._lock:
             now = self.clock() if t is None else t
-            out = self._decide(now)
+            try:
+                out = self._decide(now)
+            except BaseException:  # the node then sends zero: the next observation must say so
+                self.last_cmd = (0.0, 0.0)
+                raise
             self.last_cmd = (out.v, out.w)
             return out
 
@@ -128,7 +139,7 @@ class Controller:
             return self._stop("stale: odometry", f"last odometry {age_pose:.2f} s ago (limit {self.stale_s} s)")
         if age_scan > self.stale_s:
             return self._stop("stale: scan", f"last scan {age_scan:.2f} s ago (limit {self.stale_s} s)")
-        if self._goal_frame and self._pose_frame and self._goal_frame.lstrip("/") != self._pose_frame.lstrip("/"):
+        if self._goal_frame and self._goal_frame.lstrip("/") != self._pose_frame.lstrip("/"):
             return self._stop("refused: goal frame",
                               f"goal frame {self._goal_frame!r} is not the odometry frame {self._pose_frame!r}")
         try:
@@ -136,7 +147,11 @@ class Controller:
                 self._reached = True
                 return self._stop("goal reached", reached=True)
             ranges, a0, inc, kw = self._scan
+            if self.over_range_free:
+                kw = dict(kw, over_range_free=True)
             v, w = self.policy.act(ranges, a0, inc, self._pose, self._goal, self.last_cmd, **kw)
+        except ObstacleTooClose as e:
+            return self._stop("stop: obstacle", str(e))
         except UnusableInput as e:
             return self._stop("refused: unusable input", str(e))
         dx, dy = self._goal[0] - self._pose[0], self._goal[1] - self._pose[1]

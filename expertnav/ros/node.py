@@ -7,15 +7,21 @@ checkpoint or a run folder) calls :func:`run_node`. Topics (private parameters r
 ``~scan_topic``            ``/scan``                     sensor_msgs/LaserScan, in
 ``~odom_topic``            ``/odom``                     nav_msgs/Odometry, in
 ``~goal_topic``            ``/move_base_simple/goal``    geometry_msgs/PoseStamped, in
-``~cmd_topic``             ``/cmd_vel``                  geometry_msgs/Twist, out at ``rate`` Hz
+``~cmd_topic``             ``/cmd_vel``                  geometry_msgs/Twist, out at ``rate`` Hz (*)
 ``~goal_reached_topic``    ``/expertnav/goal_reached``   std_msgs/Bool, out every tick (latched)
 ``~status_topic``          ``/expertnav/status``         std_msgs/String, out on change (latched)
 ========================== ============================= ===========================
 
-The scan frame is taken as the robot's base frame and the goal must be in the odometry frame
-(no tf lookups). The command is zero when inputs are stale (older than ``stale_s``), when there
-is no goal or it is reached, and when the runtime refuses the inputs; see
-:mod:`expertnav.ros.controller`. On shutdown a zero Twist is sent.
+(*) while driving; after a stop, zeros for ``STOP_HOLD_S`` = 1 s, then nothing until it drives
+again, so that teleop can take over while the node is idle, stale or refused.
+
+The scan frame is taken as the robot's base frame, turned by ``~scan_yaw_offset`` (rad, default
+0; pi for a lidar facing backwards), and the goal must be in the odometry frame (no tf lookups).
+``~over_range_is_free`` (default false) reads finite ranges above ``range_max`` as no return
+instead of invalid (see :mod:`expertnav.runtime`). The command is zero when inputs are stale
+(older than ``stale_s``), when there is no goal or it is reached, when an obstacle is closer than
+the collision threshold, and when the runtime refuses the inputs; see
+:mod:`expertnav.ros.controller`. On shutdown (Ctrl-C, SIGTERM, rosnode kill) a zero Twist is sent.
 
 rospy is Debian's (system Python); :func:`expertnav.ros.import_rospy` makes it importable from
 the venv. Run a master first (``roscore``, or ``rosmaster --core``) and set ``ROS_MASTER_URI``.
@@ -25,21 +31,34 @@ from __future__ import annotations
 
 import math
 import os
+import time
+import warnings
 from typing import Any
 
+from expertnav.constants import DT
 from expertnav.ros.controller import ControlOutput, Controller
 
 
 # ----------------------------------------------------------------------------- conversions
 def yaw_from_quaternion(q: Any) -> float:
-    """Heading (rad) of a quaternion with fields x, y, z, w (rotation about z)."""
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+    """Heading (rad) of a quaternion with fields x, y, z, w (rotation about z).
+
+    The formula holds for any non-zero length (w^2 + x^2 - y^2 - z^2 in place of 1 - 2(y^2 + z^2)),
+    so a slightly unnormalised quaternion gives its true heading; a zero or non-finite one raises
+    ValueError (the node then stops: an odometry that gives no heading is no odometry)."""
+    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    n2 = x * x + y * y + z * z + w * w
+    if not (math.isfinite(n2) and n2 > 1e-12):
+        raise ValueError(f"odometry orientation is not a rotation: quaternion (x, y, z, w) = {(x, y, z, w)}")
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
 
 
-def scan_fields(msg: Any) -> dict:
-    """LaserScan -> keyword arguments of :meth:`Controller.update_scan`."""
-    return dict(ranges=msg.ranges, angle_min=msg.angle_min, angle_increment=msg.angle_increment,
-                angle_max=msg.angle_max, range_min=msg.range_min, range_max=msg.range_max)
+def scan_fields(msg: Any, yaw_offset: float = 0.0) -> dict:
+    """LaserScan -> keyword arguments of :meth:`Controller.update_scan`. ``yaw_offset`` (rad) is
+    the lidar's heading in the robot frame (``~scan_yaw_offset``: pi for a lidar mounted facing
+    backwards); it is added to the message's angles."""
+    return dict(ranges=msg.ranges, angle_min=msg.angle_min + yaw_offset, angle_increment=msg.angle_increment,
+                angle_max=msg.angle_max + yaw_offset, range_min=msg.range_min, range_max=msg.range_max)
 
 
 def odom_fields(msg: Any) -> dict:
@@ -54,6 +73,26 @@ def goal_fields(msg: Any) -> dict:
 
 
 # ----------------------------------------------------------------------------- the node
+STOP_HOLD_S = 1.0  #: after a stop, zero commands are sent for this long (s), then none until driving again
+
+
+class StopGate:
+    """Which ticks publish their command: every driving tick, and the first ``hold_ticks`` of each
+    stretch of stops. Then the node goes quiet, so that teleop (or a twist_mux input of lower
+    priority) can drive the robot while expertnav is idle, stale or refused."""
+
+    def __init__(self, hold_ticks: int) -> None:
+        self.hold_ticks = int(hold_ticks)
+        self._stopped_for = 0
+
+    def send(self, out: ControlOutput) -> bool:
+        if not out.stopped:
+            self._stopped_for = 0
+            return True
+        self._stopped_for += 1
+        return self._stopped_for <= self.hold_ticks
+
+
 def _master_uri() -> str:
     try:
         import rosgraph
@@ -83,12 +122,16 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
     """Run the node until ROS shuts down. ``policy``: a path or an :class:`expertnav.runtime.Policy`.
 
     With no master it waits for one; Ctrl-C then raises ``rospy.ROSInterruptException`` (a
-    KeyboardInterrupt) naming the master URI (see :func:`_init_node`)."""
+    KeyboardInterrupt) naming the master URI (see :func:`_init_node`). A ``rate`` other than the
+    simulator's 1 / dt = 10 Hz is allowed with a warning: the policy was trained at 10 Hz."""
     from expertnav.ros import import_rospy
     from expertnav.runtime import Policy
 
     if not rate > 0:
         raise ValueError(f"rate must be > 0 Hz, got {rate}")
+    if abs(rate - 1.0 / DT) > 1e-9:
+        warnings.warn(f"rate {rate} Hz: the policy was trained at {1.0 / DT:g} Hz (dt = {DT} s); its "
+                      "commands assume that step", stacklevel=2)
     rospy = import_rospy()
     from geometry_msgs.msg import PoseStamped, Twist
     from nav_msgs.msg import Odometry
@@ -96,21 +139,33 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
     from std_msgs.msg import Bool, String
 
     pol = policy if isinstance(policy, Policy) else Policy(policy)
-    ctrl = Controller(pol, stale_s=stale_s)
     _init_node(rospy, node_name)
     name = {k: rospy.get_param(f"~{k}_topic", d) for k, d in (
         ("scan", "/scan"), ("odom", "/odom"), ("goal", "/move_base_simple/goal"), ("cmd", "/cmd_vel"),
         ("goal_reached", "/expertnav/goal_reached"), ("status", "/expertnav/status"))}
+    yaw_offset = float(rospy.get_param("~scan_yaw_offset", 0.0))
+    ctrl = Controller(pol, stale_s=stale_s, over_range_free=bool(rospy.get_param("~over_range_is_free", False)))
 
     pub_cmd = rospy.Publisher(name["cmd"], Twist, queue_size=1)
     pub_reached = rospy.Publisher(name["goal_reached"], Bool, queue_size=1, latch=True)
     pub_status = rospy.Publisher(name["status"], String, queue_size=1, latch=True)
 
+    def stop_robot() -> None:
+        # rospy closes every publisher before is_shutdown() turns true, so a zero sent after the
+        # loop is dropped; shutdown hooks run before that. The pause lets it leave the socket.
+        pub_cmd.publish(Twist())
+        time.sleep(0.2)
+
+    rospy.on_shutdown(stop_robot)
+
     def on_scan(msg):
-        ctrl.update_scan(**scan_fields(msg))
+        ctrl.update_scan(**scan_fields(msg, yaw_offset))
 
     def on_odom(msg):
-        ctrl.update_odom(**odom_fields(msg))
+        try:
+            ctrl.update_odom(**odom_fields(msg))
+        except ValueError as e:  # no heading: drop the message, so the odometry goes stale and the robot stops
+            rospy.logwarn_throttle(5.0, f"expertnav: odometry dropped: {e}")
 
     def on_goal(msg):
         g = goal_fields(msg)
@@ -122,14 +177,17 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
     rospy.Subscriber(name["goal"], PoseStamped, on_goal, queue_size=1)
     rospy.loginfo("expertnav: policy %s (%s), %.1f Hz, stale after %.2f s", pol.path, pol.backend, rate, stale_s)
 
+    gate = StopGate(hold_ticks=max(1, int(round(rate * STOP_HOLD_S))))
+
     def publish(out: ControlOutput) -> None:
-        t = Twist()
-        t.linear.x, t.angular.z = out.v, out.w
-        pub_cmd.publish(t)
+        if gate.send(out):
+            t = Twist()
+            t.linear.x, t.angular.z = out.v, out.w
+            pub_cmd.publish(t)
         pub_reached.publish(Bool(data=out.goal_reached))
 
     last_status = None
-    r = rospy.Rate(rate)
+    r = rospy.Rate(rate, reset=True)  # sim time jumping back (a Gazebo reset) must not end the node
     try:
         while not rospy.is_shutdown():
             try:
@@ -146,7 +204,7 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
             except rospy.ROSInterruptException:
                 break
     finally:
-        try:
+        try:  # the loop's other exits (an exception); at shutdown stop_robot has sent it already
             pub_cmd.publish(Twist())
         except Exception:  # the publisher may already be closed at shutdown
             pass

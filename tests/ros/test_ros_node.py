@@ -36,8 +36,8 @@ from expertnav.agents.networks import Actor
 from expertnav.checkpoint import save_policy_checkpoint
 from expertnav.config import Config, SimConfig
 from expertnav.constants import action_to_command
-from expertnav.ros.controller import Controller
-from expertnav.ros.node import goal_fields, odom_fields, scan_fields, yaw_from_quaternion
+from expertnav.ros.controller import ControlOutput, Controller
+from expertnav.ros.node import StopGate, goal_fields, odom_fields, scan_fields, yaw_from_quaternion
 from expertnav.runtime import Policy
 
 REPO = Path(__file__).resolve().parents[2]
@@ -218,6 +218,60 @@ def test_controller_refuses_unusable_and_frame_mismatch(policy_path):
     assert c.step().status == "driving"
 
 
+def test_controller_goal_frame_without_odometry_frame_is_refused():
+    c = Controller(StubPolicy(), clock=FakeClock())
+    c.update_scan(np.full(180, 5.0), -math.pi / 2, math.pi / 180)
+    c.update_odom(0.0, 0.0, 0.0, frame="")  # an odometry that names no frame
+    c.set_goal(3.0, 0.0, frame="map")  # cannot be checked to be the same frame: refused
+    assert c.step().status == "refused: goal frame"
+    c.set_goal(3.0, 0.0, frame="")  # neither names one: taken as the same
+    assert c.step().status == "driving"
+
+
+def test_controller_stops_for_an_obstacle_inside_the_threshold(policy_path):
+    c, _ = _fed(Policy(policy_path))
+    c.set_goal(3.0, 0.0, frame="odom")
+    r = np.full(180, 5.0)
+    r[88:92] = 0.2
+    c.update_scan(r, -math.pi / 2, math.pi / 180)
+    out = c.step()
+    assert out.stopped and out.status == "stop: obstacle" and "0.20 m" in out.detail
+    r[88:92] = 1.0
+    c.update_scan(r, -math.pi / 2, math.pi / 180)
+    assert c.step().status == "driving"
+
+
+def test_controller_forgets_its_last_command_when_the_policy_fails():
+    """The node sends zero when step() raises; the next observation's (v, w)_{t-1} must be zero too."""
+    class Flaky(StubPolicy):
+        def act(self, *a, **kw):
+            out = super().act(*a, **kw)
+            if len(self.calls) == 2:
+                raise RuntimeError("onnxruntime hiccup")
+            return out
+
+    pol = Flaky()
+    c, _ = _fed(pol)
+    c.set_goal(3.0, 0.0, frame="odom")
+    assert c.step().status == "driving" and c.last_cmd == (0.5, 0.1)
+    with pytest.raises(RuntimeError):
+        c.step()
+    assert c.last_cmd == (0.0, 0.0)
+    c.step()
+    assert pol.calls[-1]["last_cmd"] == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_controller_passes_the_over_range_choice(free):
+    pol = StubPolicy()
+    c = Controller(pol, clock=FakeClock(), over_range_free=free)
+    c.update_scan(np.full(180, 5.0), -math.pi / 2, math.pi / 180, range_max=4.0)
+    c.update_odom(0.0, 0.0, 0.0)
+    c.set_goal(3.0, 0.0)
+    c.step()
+    assert pol.calls[0]["kw"].get("over_range_free", False) is free
+
+
 def test_controller_closed_loop_in_simulator(policy_path):
     """Controller + Policy drive BatchSim to a goal 3 m ahead (what the ROS test does, without ROS)."""
     from expertnav.sim import BatchSim
@@ -254,6 +308,29 @@ def test_message_conversions():
     scan = SimpleNamespace(ranges=(1.0, 2.0), angle_min=-1.0, angle_increment=0.5, angle_max=-0.5, range_min=0.1,
                            range_max=10.0)
     assert scan_fields(scan)["angle_max"] == -0.5
+    turned = scan_fields(scan, yaw_offset=math.pi)  # a lidar facing backwards
+    assert turned["angle_min"] == -1.0 + math.pi and turned["angle_max"] == -0.5 + math.pi
+
+
+def test_stop_gate_sends_stops_for_a_while_then_goes_quiet():
+    """Zeros for hold_ticks after each stop, then nothing (teleop may drive), every driving tick."""
+    gate = StopGate(hold_ticks=3)
+    drive, stop = ControlOutput(0.5, 0.0, False, "driving"), ControlOutput(0.0, 0.0, False, "idle: no goal")
+    seq = [stop] * 5 + [drive] * 2 + [stop] * 4 + [drive]
+    assert [gate.send(o) for o in seq] == [True] * 3 + [False] * 2 + [True] * 2 + [True] * 3 + [False] + [True]
+
+
+@pytest.mark.parametrize("scale", [1.0, 2.0, 1.001, 0.5])
+def test_yaw_of_an_unnormalised_quaternion(scale):
+    for yaw in (0.7, -2.5, 3.1):
+        q = SimpleNamespace(x=0.0, y=0.0, z=scale * math.sin(yaw / 2), w=scale * math.cos(yaw / 2))
+        assert abs(yaw_from_quaternion(q) - yaw) < 1e-12
+
+
+@pytest.mark.parametrize("q", [(0.0, 0.0, 0.0, 0.0), (0.0, 0.0, float("nan"), 1.0)])
+def test_yaw_of_no_rotation_is_refused(q):
+    with pytest.raises(ValueError, match="not a rotation"):
+        yaw_from_quaternion(SimpleNamespace(x=q[0], y=q[1], z=q[2], w=q[3]))
 
 
 # ----------------------------------------------------------------------------- ROS end to end
@@ -437,6 +514,95 @@ def test_ros_run_ctrl_c_without_master(policy_path, tmp_path):
         f"expertnav: interrupted: no ROS master answered at http://127.0.0.1:{port}"), text
 
 
+@pytest.mark.slow
+def test_ros_node_sends_zero_on_shutdown(policy_path, tmp_path):
+    """Ctrl-C while driving: the last /cmd_vel the base gets is zero (rospy closes its publishers
+    before is_shutdown() turns true, so only a shutdown hook can still send it)."""
+    why = _ros_ready()
+    if why:
+        pytest.skip(why)
+    port = _free_port()
+    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_IP="127.0.0.1",
+               ROS_HOME=str(tmp_path / "ros_home"), ROS_LOG_DIR=str(tmp_path / "ros_log"), PYTHONUNBUFFERED="1")
+    env.pop("ROS_HOSTNAME", None)
+    logs = {k: open(tmp_path / f"{k}.log", "w") for k in ("master", "node", "listener")}
+    master = subprocess.Popen(["rosmaster", "--core", "-p", str(port)], env=env, stdout=logs["master"],
+                              stderr=subprocess.STDOUT)
+    node = listener = None
+    try:
+        _wait_port(port, master)
+        node = subprocess.Popen([sys.executable, "-m", "expertnav.cli", "ros", "run", "--policy", str(policy_path)],
+                                env=env, cwd=REPO, stdout=logs["node"], stderr=subprocess.STDOUT)
+        out, driving = tmp_path / "listener.json", tmp_path / "driving"
+        listener = subprocess.Popen([sys.executable, __file__, "--listen", "--out", str(out), "--timeout", "40"],
+                                    env=env, cwd=REPO, stdout=logs["listener"], stderr=subprocess.STDOUT)
+        end = time.monotonic() + 40
+        while not driving.exists() and time.monotonic() < end and listener.poll() is None:
+            time.sleep(0.05)
+        assert driving.exists(), (tmp_path / "node.log").read_text()[-3000:]
+        time.sleep(0.5)  # a few driving commands
+        node.send_signal(signal.SIGINT)
+        node.wait(timeout=15)
+        listener.wait(timeout=30)
+        for f in logs.values():
+            f.flush()
+        text = "\n".join(f"--- {k}\n{(tmp_path / f'{k}.log').read_text()[-3000:]}" for k in ("listener", "node"))
+        res = json.loads(out.read_text())
+        assert res["max_v"] > 0.3, (res, text)  # it was driving
+        assert res["last"] == [0.0, 0.0], (res, text)  # and the last command is a stop
+    finally:
+        for p in (listener, node):
+            if p is not None:
+                _stop(p)
+        _stop(master)
+        for f in logs.values():
+            f.close()
+
+
+def listener(out_path: str, timeout: float) -> int:
+    """Feed the node a still robot with a goal 3 m ahead; record /cmd_vel until it goes quiet."""
+    from expertnav.ros import import_rospy
+
+    rospy = import_rospy()
+    from geometry_msgs.msg import PoseStamped, Twist
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import LaserScan
+
+    rospy.init_node("listener", disable_signals=True)
+    state = {"last": None, "t": None, "max_v": 0.0}
+
+    def on_cmd(m):
+        state["last"], state["t"] = [m.linear.x, m.angular.z], time.monotonic()
+        state["max_v"] = max(state["max_v"], m.linear.x)
+        if m.linear.x > 0.3:
+            Path(out_path).with_name("driving").touch()
+
+    rospy.Subscriber("/cmd_vel", Twist, on_cmd, queue_size=10)
+    pub_scan = rospy.Publisher("/scan", LaserScan, queue_size=1)
+    pub_odom = rospy.Publisher("/odom", Odometry, queue_size=1)
+    pub_goal = rospy.Publisher("/move_base_simple/goal", PoseStamped, queue_size=1, latch=True)
+    g = PoseStamped()
+    g.header.frame_id, g.pose.position.x, g.pose.orientation.w = "odom", 3.0, 1.0
+    pub_goal.publish(g)
+    f = sim_scan_message_fields(np.full(180, 5.0))
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        s = LaserScan()
+        s.header.frame_id = "base_link"
+        s.angle_min, s.angle_max, s.angle_increment = f["angle_min"], f["angle_max"], f["angle_increment"]
+        s.range_min, s.range_max, s.ranges = f["range_min"], f["range_max"], f["ranges"].tolist()
+        pub_scan.publish(s)
+        o = Odometry()
+        o.header.frame_id, o.pose.pose.orientation.w = "odom", 1.0
+        pub_odom.publish(o)
+        time.sleep(0.1)
+        if state["t"] is not None and state["max_v"] > 0.3 and time.monotonic() - state["t"] > 2.0:
+            break  # the node is gone
+    Path(out_path).write_text(json.dumps({"last": state["last"], "max_v": state["max_v"]}))
+    rospy.signal_shutdown("done")
+    return 0
+
+
 # ----------------------------------------------------------------------------- the fake robot
 def fake_robot(out_path: str, timeout: float) -> int:
     """Play the simulator as the robot over ROS topics (run as a subprocess of the test)."""
@@ -467,13 +633,13 @@ def fake_robot(out_path: str, timeout: float) -> int:
     pub_scan = rospy.Publisher("/scan", LaserScan, queue_size=1)
     pub_odom = rospy.Publisher("/odom", Odometry, queue_size=1)
     pub_goal = rospy.Publisher("/move_base_simple/goal", PoseStamped, queue_size=1, latch=True)
-    rospy.Subscriber("/cmd_vel", Twist, on_cmd, queue_size=1)
+    sub_cmd = rospy.Subscriber("/cmd_vel", Twist, on_cmd, queue_size=1)
     rospy.Subscriber("/expertnav/goal_reached", Bool, on_reached, queue_size=10)
     rospy.Subscriber("/expertnav/status", String, on_status, queue_size=10)
 
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end and not (pub_scan.get_num_connections() and pub_odom.get_num_connections()
-                                            and pub_goal.get_num_connections() and state["cmd_msgs"]):
+                                            and pub_goal.get_num_connections() and sub_cmd.get_num_connections()):
         time.sleep(0.05)
 
     def publish():
@@ -531,8 +697,10 @@ def fake_robot(out_path: str, timeout: float) -> int:
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser()
-    ap.add_argument("--fake-robot", action="store_true", required=True)
+    mode = ap.add_mutually_exclusive_group(required=True)
+    mode.add_argument("--fake-robot", action="store_true")
+    mode.add_argument("--listen", action="store_true")
     ap.add_argument("--out", required=True)
     ap.add_argument("--timeout", type=float, default=45.0)
     a = ap.parse_args()
-    sys.exit(fake_robot(a.out, a.timeout))
+    sys.exit(fake_robot(a.out, a.timeout) if a.fake_robot else listener(a.out, a.timeout))
