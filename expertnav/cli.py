@@ -132,7 +132,8 @@ def _ros_run(a):
     from expertnav.ros.node import run_node
 
     try:
-        run_node(policy=a.policy, rate=a.rate, stale_s=a.stale)
+        run_node(policy=a.policy, rate=a.rate, stale_s=a.stale, scan_yaw_offset=a.scan_yaw_offset,
+                 over_range_free=a.over_range_free)
     except ImportError as e:  # no rospy: say how to install it instead of a traceback
         raise SystemExit(f"expertnav: error: {e}") from None
     except KeyboardInterrupt as e:  # Ctrl-C, also while rospy waits for a master: say why, in one line
@@ -258,6 +259,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--policy", required=True)
     s.add_argument("--rate", type=float, default=10.0)
     s.add_argument("--stale", type=float, default=0.5, help="inputs older than this stop the robot, s")
+    s.add_argument("--scan-yaw-offset", type=float, default=None, metavar="RAD",
+                   help="the lidar's heading in the robot frame (pi: facing backwards); "
+                        "default: the ~scan_yaw_offset parameter, else 0")
+    s.add_argument("--over-range-free", action="store_true", default=None,
+                   help="finite ranges above range_max mean no return (10 m), not invalid; "
+                        "default: the ~over_range_is_free parameter, else false")
     s.set_defaults(fn=_ros_run)
     return p
 

@@ -33,7 +33,7 @@ import math
 import os
 import time
 import warnings
-from typing import Any
+from typing import Any, Optional
 
 from expertnav.constants import DT
 from expertnav.ros.controller import ControlOutput, Controller
@@ -118,8 +118,11 @@ def _init_node(rospy: Any, node_name: str) -> None:
         raise RuntimeError(f"the ROS node did not start: {e} (ROS master: {master})") from None
 
 
-def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: str = "expertnav") -> None:
+def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: str = "expertnav",
+             scan_yaw_offset: Optional[float] = None, over_range_free: Optional[bool] = None) -> None:
     """Run the node until ROS shuts down. ``policy``: a path or an :class:`expertnav.runtime.Policy`.
+    ``scan_yaw_offset`` (rad) / ``over_range_free``: None reads the private parameters
+    ``~scan_yaw_offset`` (default 0) / ``~over_range_is_free`` (default false).
 
     With no master it waits for one; Ctrl-C then raises ``rospy.ROSInterruptException`` (a
     KeyboardInterrupt) naming the master URI (see :func:`_init_node`). A ``rate`` other than the
@@ -143,8 +146,14 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
     name = {k: rospy.get_param(f"~{k}_topic", d) for k, d in (
         ("scan", "/scan"), ("odom", "/odom"), ("goal", "/move_base_simple/goal"), ("cmd", "/cmd_vel"),
         ("goal_reached", "/expertnav/goal_reached"), ("status", "/expertnav/status"))}
-    yaw_offset = float(rospy.get_param("~scan_yaw_offset", 0.0))
-    ctrl = Controller(pol, stale_s=stale_s, over_range_free=bool(rospy.get_param("~over_range_is_free", False)))
+    yaw_offset = float(rospy.get_param("~scan_yaw_offset", 0.0) if scan_yaw_offset is None else scan_yaw_offset)
+    if not math.isfinite(yaw_offset):
+        raise ValueError(f"scan_yaw_offset must be a finite angle in rad, got {yaw_offset}")
+    if over_range_free is None:
+        over_range_free = bool(rospy.get_param("~over_range_is_free", False))
+    ctrl = Controller(pol, stale_s=stale_s, over_range_free=over_range_free)
+    rospy.loginfo("expertnav: scan yaw offset %.4f rad, over-range readings %s", yaw_offset,
+                  "free (no return)" if over_range_free else "invalid")
 
     pub_cmd = rospy.Publisher(name["cmd"], Twist, queue_size=1)
     pub_reached = rospy.Publisher(name["goal_reached"], Bool, queue_size=1, latch=True)

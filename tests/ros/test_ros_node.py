@@ -483,6 +483,18 @@ def test_ros_run_without_master_fails_in_one_line(policy_path, monkeypatch, caps
     assert _exit_code(argv) == 130 and capsys.readouterr().err == "expertnav: interrupted\n"
 
 
+@pytest.mark.parametrize("extra, want", [([], (None, None)),
+                                         (["--scan-yaw-offset", "3.14159", "--over-range-free"], (3.14159, True))])
+def test_ros_run_passes_the_lidar_options(policy_path, monkeypatch, extra, want):
+    """Unset, the node reads its ROS parameters; given, the options win."""
+    import expertnav.ros.node
+
+    seen = {}
+    monkeypatch.setattr(expertnav.ros.node, "run_node", lambda **kw: seen.update(kw))
+    assert _exit_code(["ros", "run", "--policy", str(policy_path)] + extra) == 0
+    assert (seen["scan_yaw_offset"], seen["over_range_free"]) == want
+
+
 @pytest.mark.slow
 def test_ros_run_ctrl_c_without_master(policy_path, tmp_path):
     """The real thing: `expertnav ros run` with nothing at ROS_MASTER_URI waits for a master; SIGINT ends it
