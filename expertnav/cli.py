@@ -191,7 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", required=True)
     s.add_argument("--overwrite", action="store_true",
-                   help="replace an earlier run's demo_0000.json .. in OUT (default: refuse *.json files there)")
+                   help="replace an earlier scripted collection's demo_0000.json .. in OUT, never a teleop or bag "
+                        "demo (default: refuse *.json files there)")
     s.set_defaults(fn=_demos_collect)
     s = d.add_parser("stats", help="counts and a PNG of all trajectories")
     s.add_argument("dir")

@@ -6,12 +6,14 @@ which fixes the movers' layout, the start pose, the goal (drawn at the world's
 is seeded from the same number. So a folder is deterministic for a seed, and each file's header
 seed reproduces its episode (``BatchSim.reset(seeds=[world_seed])``). Only trajectories that
 reach the goal are written (``demo_0000.json``, ...); collisions and timeouts are dropped and
-counted. A folder that already holds ``*.json`` files is refused unless ``overwrite`` (then only
-this run's own names may be replaced): collect never destroys a teleop demo nor mixes two sets.
+counted. A folder that already holds ``*.json`` files is refused unless ``overwrite``, and then
+only an earlier scripted collection's ``demo_0000.json`` .. ``demo_{n-1}`` may be replaced (each
+file's ``source`` is read): collect never destroys a teleop demo nor mixes two sets.
 """
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Optional
@@ -38,24 +40,43 @@ def _names(names: list[str]) -> str:
     return ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
 
 
-def check_out(out: Path, n: int, overwrite: bool = False) -> None:
+def file_source(path: Path) -> str | None:
+    """The ``source`` field of a demonstration file, or None where the file cannot be read as one."""
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    src = d.get("source") if isinstance(d, dict) else None
+    return src if isinstance(src, str) else None
+
+
+def check_out(out: Path, n: int, overwrite: bool = False) -> list[str]:
     """Refuse an ``out`` where collecting ``n`` files would replace demonstrations without
-    ``overwrite``, or leave others beside the new ones (see :func:`collect`)."""
+    ``overwrite``, replace any that is not the scripted expert's, or leave others beside the new
+    ones (see :func:`collect`). Returns the names of the earlier files this run replaces."""
     if out.exists() and not out.is_dir():
         raise NotADirectoryError(f"{out} exists and is not a folder")
     held = sorted(p.name for p in out.glob("*.json") if p.is_file()) if out.exists() else []
     if not held:
-        return
+        return []
     mine = {demo_name(i) for i in range(n)}
     kept = [name for name in held if name not in mine]  # what this run would not replace
-    if overwrite and not kept:
-        return
-    if not overwrite:
-        hint = "collect into a new folder" + ("" if kept else ", or pass --overwrite to replace them")
+    sources = {} if kept else {name: file_source(out / name) for name in held}
+    foreign = [f"{name} ({'unreadable' if src is None else f'source {src!r}'})"
+               for name, src in sources.items() if src != "scripted"]
+    if overwrite and not kept and not foreign:
+        return held
+    head = f"{out} already holds {len(held)} demonstration file(s) ({_names(held)})"
+    if kept:
+        hint = "collect into a new folder" if not overwrite else (
+            f"{len(kept)} of them ({_names(kept)}) would stay beside the new files and two sets would mix; "
+            "collect into a new folder or remove them")
+    elif foreign:
+        hint = (f"not the scripted expert's: {_names(foreign)}; --overwrite replaces only an earlier scripted "
+                "collection, never a teleop or bag demo; collect into a new folder")
     else:
-        hint = (f"{len(kept)} of them ({_names(kept)}) would stay beside the new files (collect never "
-                "deletes); collect into a new folder or remove them")
-    raise FileExistsError(f"{out} already holds {len(held)} demonstration file(s) ({_names(held)}); {hint}")
+        hint = "collect into a new folder, or pass --overwrite to replace this earlier scripted collection"
+    raise FileExistsError(f"{head}; {hint}")
 
 
 def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, seed: int = 0,
@@ -69,8 +90,10 @@ def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, 
     no demonstration files (``*.json``, what ``load_demo_dir`` loads): a human's teleop demos
     have the same names (``demo_0000.json``, ...), so collecting into their folder is refused
     rather than replacing them. ``overwrite=True`` (``--overwrite``) replaces ``demo_0000.json``
-    .. ``demo_{n-1}`` of an earlier run; files that this run would not replace (a bigger run's,
-    any other ``*.json``) are refused even so, because collect never deletes and two sets would mix.
+    .. ``demo_{n-1}`` of an earlier scripted run; a file there whose ``source`` is not
+    ``scripted`` (a teleop or bag demo, an unreadable file) and any file this run would not
+    replace (a bigger run's, any other ``*.json``) are refused even so, before anything is
+    written.
     """
     if expert != "scripted":
         raise ValueError(f"unknown expert {expert!r}; only 'scripted' is available (humans use 'demos teleop')")

@@ -8,13 +8,15 @@ import pytest
 
 from expertnav.cli import main
 from expertnav.constants import ETA_DELTA
-from expertnav.demos import load_demo, load_demo_dir
+from expertnav.demos import load_demo, load_demo_dir, write_demo
 from expertnav.demos.collect import collect
 from expertnav.demos.record import Recorder
 from expertnav.demos.scripted import OccupancyMap, ScriptedExpert
 from expertnav.sim import BatchSim
 from expertnav.sim.core import unicycle
 from expertnav.worlds import load_world
+
+from ._synth import synthetic_demo
 
 N = 8
 
@@ -110,12 +112,12 @@ def test_collect_never_replaces_existing_files(tmp_path, capsys, name):
     assert main(["demos", "collect", "--n", "1", "--seed", "7", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("expertnav: error:") and str(tmp_path) in err and "Traceback" not in err
-    assert ("--overwrite" in err) == (name == "demo_0000.json")  # other files would stay: no use for it
+    assert "pass --overwrite" not in err  # a teleop demo is never replaced; other files would stay and mix
     assert _snapshot(tmp_path) == before
 
 
 def test_collect_overwrite_replaces_only_when_asked(tmp_path):
-    (tmp_path / "demo_0000.json").write_text("old\n")
+    write_demo(synthetic_demo(T=4), tmp_path / "demo_0000.json")  # an earlier scripted collection's file
     (tmp_path / "trajectories.png").write_bytes(b"png")  # not a demonstration: no reason to refuse
     stats = collect(n=1, seed=0, out=tmp_path, progress=False, verbose=False, overwrite=True)
     assert stats["files"] == 1 and load_demo(tmp_path / "demo_0000.json").source == "scripted"
