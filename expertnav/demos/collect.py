@@ -8,7 +8,8 @@ seed reproduces its episode (``BatchSim.reset(seeds=[world_seed])``). Only traje
 reach the goal are written (``demo_0000.json``, ...); collisions and timeouts are dropped and
 counted. A folder that already holds ``*.json`` files is refused unless ``overwrite``, and then
 only an earlier scripted collection's ``demo_0000.json`` .. ``demo_{n-1}`` may be replaced (each
-file's ``source`` is read): collect never destroys a teleop demo nor mixes two sets.
+file's ``source`` is read): collect never destroys a teleop demo nor mixes two sets, not even when
+it is cut short (the earlier set's files it had not yet replaced are then removed).
 """
 
 from __future__ import annotations
@@ -79,6 +80,15 @@ def check_out(out: Path, n: int, overwrite: bool = False) -> list[str]:
     raise FileExistsError(f"{head}; {hint}")
 
 
+def _drop_unreplaced(out: Path, replaced: list[str], written: int, n: int) -> None:
+    """After a cut run: remove the earlier collection's files this run did not reach (``demo_k``,
+    ``written <= k < n``), so the folder holds only this run's files and never a mix of two sets."""
+    old = set(replaced)
+    for k in range(written, n):
+        if demo_name(k) in old:
+            (out / demo_name(k)).unlink(missing_ok=True)
+
+
 def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, seed: int = 0,
             out: str | Path = "demos", params: Optional[ExpertParams] = None, progress: bool = True,
             max_attempts: Optional[int] = None, verbose: bool = True, overwrite: bool = False) -> dict:
@@ -93,7 +103,8 @@ def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, 
     .. ``demo_{n-1}`` of an earlier scripted run; a file there whose ``source`` is not
     ``scripted`` (a teleop or bag demo, an unreadable file) and any file this run would not
     replace (a bigger run's, any other ``*.json``) are refused even so, before anything is
-    written.
+    written. A run cut short (an error, Ctrl-C) removes the earlier run's files it had not yet
+    replaced: the folder then holds this run's first files only, never a mix of two sets.
     """
     if expert != "scripted":
         raise ValueError(f"unknown expert {expert!r}; only 'scripted' is available (humans use 'demos teleop')")
@@ -102,7 +113,7 @@ def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, 
     out = Path(out)
     t0 = time.perf_counter()
     w = load_world(world)
-    check_out(out, n, overwrite)
+    replaced = check_out(out, n, overwrite)
     out.mkdir(parents=True, exist_ok=True)
     sim = BatchSim(w, num_envs=1)
     drv = ScriptedExpert(w, params, cache=MapCache())
@@ -148,6 +159,7 @@ def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, 
     finally:
         if bar is not None:
             bar.close()
+        _drop_unreplaced(out, replaced, len(paths), n)
     v = np.concatenate(vs) if vs else np.zeros(0)
     aw = np.concatenate(ws) if ws else np.zeros(0)
     samples = int(v.size)

@@ -1,18 +1,27 @@
-"""``demos collect --overwrite``: it replaces only an earlier scripted collection."""
+"""``demos collect --overwrite``: it replaces only an earlier scripted collection, and a cut run never
+leaves two sets mixed in one folder."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
+import expertnav.demos.collect as collect_mod
 from expertnav.cli import main
 from expertnav.demos import write_demo
-from expertnav.demos.collect import collect
+from expertnav.demos.collect import SEED_STRIDE, collect
 
 from ._synth import synthetic_demo
 
 
 def _snapshot(folder):
     return {p.name: p.read_bytes() for p in folder.iterdir()}
+
+
+def _seeds(folder):
+    """The collection seed of each demo file of ``folder`` (header world_seed // SEED_STRIDE)."""
+    return {p.name: json.loads(p.read_text())["world_seed"] // SEED_STRIDE for p in sorted(folder.glob("*.json"))}
 
 
 @pytest.mark.parametrize("source", ["keyboard", "joystick", "rosbag", None])
@@ -45,3 +54,38 @@ def test_refusal_suggests_overwrite_only_for_a_scripted_collection(tmp_path):
     assert "pass --overwrite" not in str(e.value) and "new folder" in str(e.value)
     with pytest.raises(FileExistsError, match="pass --overwrite"):
         collect(n=1, seed=0, out=scripted, progress=False, verbose=False)
+
+
+def _cut_after(monkeypatch, k: int, exc: BaseException):
+    """Make collect's k+1-th write raise ``exc`` (the first k files are written)."""
+    real = collect_mod.write_demo
+    calls = []
+
+    def write(demo, path):
+        if len(calls) == k:
+            raise exc
+        calls.append(path)
+        return real(demo, path)
+
+    monkeypatch.setattr(collect_mod, "write_demo", write)
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt(), OSError("disk full")])
+def test_cut_overwrite_leaves_no_mix_of_two_sets(tmp_path, monkeypatch, exc):
+    collect(n=4, seed=0, out=tmp_path, progress=False, verbose=False)
+    (tmp_path / "coefficients.yaml").write_text("files: 4\n")  # not a demonstration: left alone
+    _cut_after(monkeypatch, 2, exc)
+    with pytest.raises(type(exc)):
+        collect(n=4, seed=1, out=tmp_path, progress=False, verbose=False, overwrite=True)
+    assert _seeds(tmp_path) == {"demo_0000.json": 1, "demo_0001.json": 1}  # the new set's first files only
+    assert (tmp_path / "coefficients.yaml").read_text() == "files: 4\n"
+
+
+def test_overwrite_that_runs_out_of_attempts_leaves_no_mix(tmp_path):
+    collect(n=6, seed=0, out=tmp_path, progress=False, verbose=False)
+    with pytest.raises(RuntimeError, match="reached the goal"):
+        collect(n=6, seed=1, out=tmp_path, progress=False, verbose=False, overwrite=True, max_attempts=3)
+    seeds = _seeds(tmp_path)
+    assert seeds and set(seeds.values()) == {1}
+    collect(n=6, seed=1, out=tmp_path, progress=False, verbose=False, overwrite=True)  # a rerun completes the set
+    assert set(_seeds(tmp_path).values()) == {1} and len(_seeds(tmp_path)) == 6
