@@ -65,7 +65,7 @@ def load_demo(path: str | Path) -> Demo:
         raise DemoError(f"{path}: cannot read: {e}", path=path) from None
     try:
         data = json.loads(text)
-    except json.JSONDecodeError as e:
+    except (json.JSONDecodeError, RecursionError) as e:  # RecursionError: nested too deeply to parse
         raise DemoError(f"{path}: not valid JSON: {e}", path=path) from None
     demo = validate_demo_dict(data, where=str(path))
     demo.path = path

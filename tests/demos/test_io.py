@@ -211,6 +211,18 @@ def test_not_json(tmp_path):
         load_demo(p)
 
 
+def test_deeply_nested_json_is_a_demo_error_naming_the_file(tmp_path):
+    p = tmp_path / "deep.json"
+    p.write_text("[" * 100_000 + "]" * 100_000)  # too deep for the decoder: RecursionError inside json
+    with pytest.raises(DemoError, match="not valid JSON") as e:
+        load_demo(p)
+    assert str(e.value).startswith(f"{p}: ") and e.value.path == p
+    write_demo(synthetic_demo(T=4), tmp_path / "ok.json")
+    with pytest.raises(DemoError, match="1 of 2 demonstration files are invalid") as e:  # the folder lists it
+        load_demo_dir(tmp_path)
+    assert [err.path for err in e.value.errors] == [p]
+
+
 def test_world_seed_may_be_null(tmp_path):
     p = _bad_file(tmp_path, _header("world_seed", None))
     assert load_demo(p).world_seed is None
