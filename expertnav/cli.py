@@ -93,7 +93,7 @@ def _demos_import_bag(a):
     from expertnav.demos.rosbag import import_bag
 
     path = import_bag(a.bag, out=a.out, goal=a.goal, scan_topic=a.scan, odom_topic=a.odom, cmd_topic=a.cmd,
-                      world=a.world)
+                      world=a.world, overwrite=a.overwrite)
     print(path)
 
 
@@ -213,6 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--goal", type=_floats, default=None, help="X,Y (default: the last odometry position)")
     s.add_argument("--world", default="real", help="world name recorded in the header")
     s.add_argument("--out", required=True)
+    s.add_argument("--overwrite", action="store_true", help="replace the output file if it exists (default: refuse)")
     s.set_defaults(fn=_demos_import_bag)
 
     s = sub.add_parser("fit", help="fit o_v, o_w, phi_v, phi_w (eqs 6-9) from a demo folder")

@@ -147,13 +147,20 @@ def resample(streams: dict[str, tuple[np.ndarray, np.ndarray]], dt_ns: int = _DT
 
 
 def import_bag(bag: str | Path, out: str | Path, goal: Optional[Sequence[float]] = None, scan_topic: str = "/scan",
-               odom_topic: str = "/odom", cmd_topic: str = "/cmd_vel", world: str = "real") -> Path:
+               odom_topic: str = "/odom", cmd_topic: str = "/cmd_vel", world: str = "real",
+               overwrite: bool = False) -> Path:
     """Convert ``bag`` into one demonstration JSON file and return its path.
 
-    ``out``: a ``.json`` file path, or a folder (the file is then ``<bag name>.json`` in it).
+    ``out``: a ``.json`` file path, or a folder (the file is then ``<bag name>.json`` in it); an
+    existing file is refused (FileExistsError, before the bag is read) unless ``overwrite``.
     ``goal``: [x, y] in the odometry frame, m (default: the last odometry position).
     """
-    bag = Path(bag)
+    bag, out = Path(bag), Path(out)
+    if not bag.exists():
+        raise FileNotFoundError(f"bag {bag} does not exist")
+    path = out if out.suffix == ".json" else out / f"{bag.stem if bag.is_file() else bag.name}.json"
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} already exists; pass --overwrite to replace it")
     streams = read_bag(bag, scan_topic=scan_topic, odom_topic=odom_topic, cmd_topic=cmd_topic)
     if goal is None:
         goal = streams["odom"][1][-1, :2]
@@ -179,6 +186,4 @@ def import_bag(bag: str | Path, out: str | Path, goal: Optional[Sequence[float]]
     demo = Demo.from_arrays(world=world, source="rosbag", goal=goal_a, pose=pose[:n], scan=r["scan"][:n],
                             v=r["cmd"][:n, 0], w=r["cmd"][:n, 1], world_seed=None, layout=(),
                             t=np.arange(n) * DT, dt=DT, meta=meta)
-    out = Path(out)
-    path = out if out.suffix == ".json" else out / f"{bag.stem if bag.is_file() else bag.name}.json"
     return write_demo(demo, path)

@@ -92,13 +92,16 @@ def _messages(ts, ros1: bool):
     return sorted(out, key=lambda m: m[2])
 
 
-def write_ros1(path):
+def write_ros1(path, edit=None):
+    """The 6 s drive as a ROS 1 bag; ``edit(typestore, messages)`` may change the message list first."""
     from rosbags.rosbag1 import Writer
 
     ts = get_typestore(Stores.ROS1_NOETIC)
+    msgs = _messages(ts, ros1=True)
+    msgs = sorted(edit(ts, msgs), key=lambda m: m[2]) if edit else msgs
     with Writer(path) as w:
         conns = {}
-        for topic, typ, t, msg in _messages(ts, ros1=True):
+        for topic, typ, t, msg in msgs:
             if topic not in conns:
                 conns[topic] = w.add_connection(topic, typ, typestore=ts)
             w.write(conns[topic], t, ts.serialize_ros1(msg, typ))
@@ -217,3 +220,22 @@ def test_unreadable_bags_are_one_clear_error(tmp_path, capsys):
         assert "Traceback" not in err
     assert "metadata.yaml" in err  # the empty folder: says what a ROS 2 bag folder lacks
     assert not (tmp_path / "out").exists()
+
+
+# ------------------------------------------------------------------------------ edited drives
+def test_an_existing_output_file_is_refused_unless_overwrite(tmp_path, capsys):
+    from expertnav.cli import main
+
+    bag = write_ros1(tmp_path / "drive.bag")
+    out = import_bag(bag, out=tmp_path / "demos")
+    before = out.read_bytes()
+    g = (X0 + 1.5 * math.cos(PSI), Y0 + 1.5 * math.sin(PSI))
+    with pytest.raises(FileExistsError, match=f"{out} already exists.*--overwrite"):
+        import_bag(bag, out=tmp_path / "demos", goal=g)
+    assert main(["demos", "import-bag", str(bag), "--out", str(out), "--goal", f"{g[0]},{g[1]}"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"expertnav: error: {out} already exists") and err.count("\n") == 1
+    assert out.read_bytes() == before
+    assert main(["demos", "import-bag", str(bag), "--out", str(out), "--goal", f"{g[0]},{g[1]}", "--overwrite"]) == 0
+    assert len(load_demo(out)) == 24
+    assert import_bag(bag, out=tmp_path / "demos", overwrite=True) == out and len(load_demo(out)) == 54
