@@ -32,6 +32,9 @@ from expertnav.demos.schema import Demo, DemoError
 from expertnav.scan import bin_scan
 
 _DT_NS = int(round(DT * 1e9))
+#: The message types each topic may have (rosbags' names; a ROS 1 bag's ``nav_msgs/Odometry`` reads the same).
+MSGTYPES = {"scan": ("sensor_msgs/msg/LaserScan",), "odom": ("nav_msgs/msg/Odometry",),
+            "cmd": ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")}
 
 
 def _yaw(q) -> float:
@@ -89,7 +92,8 @@ def read_bag(bag: str | Path, scan_topic: str = "/scan", odom_topic: str = "/odo
     """Read the three topics: ``{"scan": (t_ns (S,), scans (S,180)), "odom": (t_ns, (O,3) x y yaw),
     "cmd": (t_ns, (C,2) v w)}`` sorted by record time. Raises FileNotFoundError for a missing path,
     DemoError for a file or folder that is not a readable bag ("not a readable ROS 1 or ROS 2 bag:
-    ...": corrupt, truncated, an empty folder) and for missing topics."""
+    ...": corrupt, truncated, an empty folder), for missing topics and for a topic of another
+    message type than :data:`MSGTYPES` allows."""
     from rosbags.typesys import Stores
 
     bag = Path(bag)
@@ -105,6 +109,11 @@ def read_bag(bag: str | Path, scan_topic: str = "/scan", odom_topic: str = "/odo
             raise DemoError(f"{bag}: missing {', '.join(missing)}; the bag has {sorted(present)}", path=bag)
         by_topic = {t: k for k, t in topics.items()}
         conns = [c for c in reader.connections if c.topic in by_topic]
+        wrong = [f"{by_topic[c.topic]} topic {c.topic!r} has type {c.msgtype}, expected "
+                 f"{' or '.join(MSGTYPES[by_topic[c.topic]])}"
+                 for c in conns if c.msgtype not in MSGTYPES[by_topic[c.topic]]]
+        if wrong:
+            raise DemoError(f"{bag}: {'; '.join(dict.fromkeys(wrong))}", path=bag)
         for conn, t_ns, msg in _messages(reader, conns, bag):
             kind = by_topic[conn.topic]
             if kind == "scan":

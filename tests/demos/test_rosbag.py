@@ -239,3 +239,29 @@ def test_an_existing_output_file_is_refused_unless_overwrite(tmp_path, capsys):
     assert main(["demos", "import-bag", str(bag), "--out", str(out), "--goal", f"{g[0]},{g[1]}", "--overwrite"]) == 0
     assert len(load_demo(out)) == 24
     assert import_bag(bag, out=tmp_path / "demos", overwrite=True) == out and len(load_demo(out)) == 54
+
+
+def test_a_topic_of_the_wrong_message_type_is_named(tmp_path, capsys):
+    from expertnav.cli import main
+
+    def pose_stamped(ts, msgs):  # /odom recorded as geometry_msgs/PoseStamped
+        P = ts.types["geometry_msgs/msg/PoseStamped"]
+        return [(tp, "geometry_msgs/msg/PoseStamped", t, P(header=m.header, pose=m.pose.pose)) if tp == "/odom"
+                else (tp, typ, t, m) for tp, typ, t, m in msgs]
+
+    bag = write_ros1(tmp_path / "ps.bag", edit=pose_stamped)
+    words = rf"{bag}: odom topic '/odom' has type geometry_msgs/msg/PoseStamped, expected nav_msgs/msg/Odometry"
+    with pytest.raises(DemoError, match=words):
+        import_bag(bag, out=tmp_path / "out")
+    assert main(["demos", "import-bag", str(bag), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"expertnav: error: {bag}: odom topic") and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+    def vector3(ts, msgs):  # /cmd_vel recorded as a bare geometry_msgs/Vector3
+        return [(tp, "geometry_msgs/msg/Vector3", t, m.linear) if tp == "/cmd_vel" else (tp, typ, t, m)
+                for tp, typ, t, m in msgs]
+
+    with pytest.raises(DemoError, match=r"cmd topic '/cmd_vel' has type geometry_msgs/msg/Vector3, expected "
+                                        r"geometry_msgs/msg/Twist or geometry_msgs/msg/TwistStamped"):
+        import_bag(write_ros1(tmp_path / "v3.bag", edit=vector3), out=tmp_path / "out")
