@@ -8,8 +8,8 @@ the `rosbags <https://gitlab.com/ternaris/rosbags>`_ package (no ROS install nee
 - Time base: the bag's record (receive) timestamps, the same clock for all three topics.
 - Resampling at dt = 0.1 s by zero-order hold: tick k is at t0 + k dt, where t0 is the first
   time all three topics have a message; each tick takes the latest message of each topic at or
-  before it. Ticks run to the last time all three topics still have messages (the earliest of
-  the three last-message times).
+  before it. Ticks run to the earlier of the last scan and the last odometry message: the last
+  command is held past its own last message (teleop_twist_keyboard publishes only on key presses).
 - Scans are binned to the simulator's 180 x 1 deg beams by :func:`expertnav.scan.bin_scan`.
 - The goal defaults to the last odometry position. The trajectory is cut where delta first drops
   below eta_delta = 0.3 m: that tick is left out, so the last sample is the state whose command
@@ -140,13 +140,22 @@ def read_bag(bag: str | Path, scan_topic: str = "/scan", odom_topic: str = "/odo
     return out
 
 
-def resample(streams: dict[str, tuple[np.ndarray, np.ndarray]], dt_ns: int = _DT_NS) -> dict[str, np.ndarray]:
-    """Zero-order hold of each stream at ticks t0 + k dt_ns (t0 = first time all have a message).
+def resample(streams: dict[str, tuple[np.ndarray, np.ndarray]], dt_ns: int = _DT_NS, held: Sequence[str] = ("cmd",),
+             where: str | Path = "streams") -> dict[str, np.ndarray]:
+    """Zero-order hold of each stream at ticks t0 + k dt_ns (t0 = first time all have a message)
+    up to the last message of the streams not in ``held`` (those hold their last value past it).
 
-    Returns ``{"t_ns": (T,), "scan": (T,180), "odom": (T,3), "cmd": (T,2)}``.
+    Returns ``{"t_ns": (T,), "scan": (T,180), "odom": (T,3), "cmd": (T,2)}``; a DemoError naming
+    ``where`` and each stream's time range if there is no such tick.
     """
     t0 = max(int(t[0]) for t, _ in streams.values())
-    t1 = min(int(t[-1]) for t, _ in streams.values())
+    t1 = min(int(t[-1]) for k, (t, _) in streams.items() if k not in held)
+    if t1 < t0:
+        first = min(int(t[0]) for t, _ in streams.values())
+        spans = ", ".join(f"{k} {(t[0] - first) / 1e9:.2f}-{(t[-1] - first) / 1e9:.2f} s"
+                          for k, (t, _) in streams.items())
+        raise DemoError(f"{where}: the topics share no time ({spans}, from the first message; "
+                        f"{' and '.join(held) or 'none'} held past its last): nothing to resample", path=where)
     ticks = t0 + np.arange((t1 - t0) // dt_ns + 1, dtype=np.int64) * dt_ns
     out: dict[str, np.ndarray] = {"t_ns": ticks}
     for k, (t, vals) in streams.items():
@@ -176,7 +185,7 @@ def import_bag(bag: str | Path, out: str | Path, goal: Optional[Sequence[float]]
     goal_a = np.asarray(goal, dtype=np.float64).reshape(-1)
     if goal_a.size != 2 or not np.isfinite(goal_a).all():
         raise DemoError(f"{bag}: goal must be two finite numbers X,Y, got {goal!r}", path=bag)
-    r = resample(streams)
+    r = resample(streams, where=bag)
     pose = r["odom"]
     delta = np.hypot(goal_a[0] - pose[:, 0], goal_a[1] - pose[:, 1])
     reached = np.flatnonzero(delta < ETA_DELTA)

@@ -223,6 +223,25 @@ def test_unreadable_bags_are_one_clear_error(tmp_path, capsys):
 
 
 # ------------------------------------------------------------------------------ edited drives
+def _cmd(f):
+    """An ``edit`` for write_ros1 applying f(t_s, twist) -> twist or None (dropped) to each command."""
+    def edit(ts, msgs):
+        out = []
+        for topic, typ, t, msg in msgs:
+            if topic == "/cmd_vel":
+                msg = f((t - BASE_NS) / 1e9, msg)
+                if msg is None:
+                    continue
+            out.append((topic, typ, t, msg))
+        return out
+    return edit
+
+
+def _twist(v: float, w: float, msg):
+    msg.linear.x, msg.angular.z = v, w
+    return msg
+
+
 def test_an_existing_output_file_is_refused_unless_overwrite(tmp_path, capsys):
     from expertnav.cli import main
 
@@ -265,3 +284,28 @@ def test_a_topic_of_the_wrong_message_type_is_named(tmp_path, capsys):
     with pytest.raises(DemoError, match=r"cmd topic '/cmd_vel' has type geometry_msgs/msg/Vector3, expected "
                                         r"geometry_msgs/msg/Twist or geometry_msgs/msg/TwistStamped"):
         import_bag(write_ros1(tmp_path / "v3.bag", edit=vector3), out=tmp_path / "out")
+
+
+def test_the_last_command_is_held_past_its_last_message(tmp_path):
+    """teleop_twist_keyboard publishes only on key presses: a silent /cmd_vel does not end the drive."""
+    bag = write_ros1(tmp_path / "quiet.bag", edit=_cmd(lambda t, m: m if t < 2.0 else None))
+    demo = load_demo(import_bag(bag, out=tmp_path / "quiet.json"))
+    a = demo.arrays()
+    assert len(demo) == 54  # to the goal, as with commands all the way
+    np.testing.assert_allclose(a["w"][:20], 0.01 * np.arange(20), atol=1e-12)
+    np.testing.assert_allclose(a["w"][20:], 0.19)  # the last command (1.92 s) held
+    np.testing.assert_allclose(a["v"], SPEED)
+
+
+def test_streams_that_share_no_time_are_one_clear_error(tmp_path):
+    late = _cmd(lambda t, m: m)
+
+    def shifted(ts, msgs):  # every command 7 s late: after the last scan and odometry message
+        return [(tp, typ, t + 7 * 10**9 if tp == "/cmd_vel" else t, m) for tp, typ, t, m in late(ts, msgs)]
+
+    bag = write_ros1(tmp_path / "late.bag", edit=shifted)
+    with pytest.raises(DemoError, match=rf"{bag}: the topics share no time") as e:
+        import_bag(bag, out=tmp_path / "late.json")
+    for span in ("scan 0.05-5.95 s", "odom 0.00-6.00 s", "cmd 7.02-12.92 s"):
+        assert span in str(e.value)
+    assert not (tmp_path / "late.json").exists()
