@@ -10,6 +10,8 @@ the `rosbags <https://gitlab.com/ternaris/rosbags>`_ package (no ROS install nee
   time all three topics have a message; each tick takes the latest message of each topic at or
   before it. Ticks run to the earlier of the last scan and the last odometry message: the last
   command is held past its own last message (teleop_twist_keyboard publishes only on key presses).
+- Commands are clipped to the simulator's v in [0, 1] m/s, w in [-1, 1] rad/s (``meta["clipped"]``
+  counts the samples changed, ``meta["raw_range"]`` holds the raw range).
 - Scans are binned to the simulator's 180 x 1 deg beams by :func:`expertnav.scan.bin_scan`.
 - The goal defaults to the last odometry position. The trajectory is cut where delta first drops
   below eta_delta = 0.3 m: that tick is left out, so the last sample is the state whose command
@@ -26,7 +28,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from expertnav.constants import DT, ETA_DELTA
+from expertnav.constants import DT, ETA_DELTA, V_MAX, V_MIN, W_MAX, W_MIN
 from expertnav.demos.io import write_demo
 from expertnav.demos.schema import Demo, DemoError
 from expertnav.scan import bin_scan
@@ -164,6 +166,13 @@ def resample(streams: dict[str, tuple[np.ndarray, np.ndarray]], dt_ns: int = _DT
     return out
 
 
+def _command_meta(raw: np.ndarray, vw: np.ndarray) -> dict:
+    """What the import did to the commands of the kept samples: raw (n,2), clipped (n,2)."""
+    changed = raw != vw
+    return {"clipped": {"v": int(changed[:, 0].sum()), "w": int(changed[:, 1].sum())},
+            "raw_range": {k: [float(raw[:, j].min()), float(raw[:, j].max())] for j, k in enumerate("vw")}}
+
+
 def import_bag(bag: str | Path, out: str | Path, goal: Optional[Sequence[float]] = None, scan_topic: str = "/scan",
                odom_topic: str = "/odom", cmd_topic: str = "/cmd_vel", world: str = "real",
                overwrite: bool = False) -> Path:
@@ -186,7 +195,8 @@ def import_bag(bag: str | Path, out: str | Path, goal: Optional[Sequence[float]]
     if goal_a.size != 2 or not np.isfinite(goal_a).all():
         raise DemoError(f"{bag}: goal must be two finite numbers X,Y, got {goal!r}", path=bag)
     r = resample(streams, where=bag)
-    pose = r["odom"]
+    pose, scan, raw = r["odom"], r["scan"], r["cmd"]
+    vw = np.clip(raw, [V_MIN, W_MIN], [V_MAX, W_MAX])  # as the simulator and the recorder clip
     delta = np.hypot(goal_a[0] - pose[:, 0], goal_a[1] - pose[:, 1])
     reached = np.flatnonzero(delta < ETA_DELTA)
     if reached.size == 0:
@@ -196,12 +206,12 @@ def import_bag(bag: str | Path, out: str | Path, goal: Optional[Sequence[float]]
     if n == 0:
         raise DemoError(f"{bag}: the robot starts within {ETA_DELTA} m of the goal {goal_a.tolist()}; "
                         "nothing to record (give --goal X,Y)", path=bag)
-    final = Demo.from_arrays(world=world, source="rosbag", goal=goal_a, pose=pose[n:n + 1], scan=r["scan"][n:n + 1],
-                             v=r["cmd"][n:n + 1, 0], w=r["cmd"][n:n + 1, 1]).samples[0].to_dict()
+    final = Demo.from_arrays(world=world, source="rosbag", goal=goal_a, pose=pose[n:n + 1], scan=scan[n:n + 1],
+                             v=vw[n:n + 1, 0], w=vw[n:n + 1, 1]).samples[0].to_dict()
     meta = {"bag": bag.name, "topics": {"scan": scan_topic, "odom": odom_topic, "cmd": cmd_topic},
             "t0_ns": int(r["t_ns"][0]), "time_base": "bag record time", "resampling": "zero-order hold",
+            **_command_meta(raw[:n], vw[:n]),
             "final": {k: final[k] for k in ("pose", "scan", "lidar", "l_min", "delta", "theta")}}
-    demo = Demo.from_arrays(world=world, source="rosbag", goal=goal_a, pose=pose[:n], scan=r["scan"][:n],
-                            v=r["cmd"][:n, 0], w=r["cmd"][:n, 1], world_seed=None, layout=(),
-                            t=np.arange(n) * DT, dt=DT, meta=meta)
+    demo = Demo.from_arrays(world=world, source="rosbag", goal=goal_a, pose=pose[:n], scan=scan[:n],
+                            v=vw[:n, 0], w=vw[:n, 1], world_seed=None, layout=(), t=np.arange(n) * DT, dt=DT, meta=meta)
     return write_demo(demo, path)

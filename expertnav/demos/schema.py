@@ -22,7 +22,7 @@ from typing import Any, Iterable, Mapping, Optional, Sequence
 
 import numpy as np
 
-from expertnav.constants import DT, MAX_RANGE, N_BAGS, N_BEAMS, OBS_DIM
+from expertnav.constants import DT, MAX_RANGE, N_BAGS, N_BEAMS, OBS_DIM, V_MAX, V_MIN, W_MAX, W_MIN
 from expertnav.sim.lidar import bag_scan
 
 SCHEMA_VERSION = 1
@@ -380,8 +380,14 @@ def _first(mask: np.ndarray) -> tuple[int, ...]:
 
 
 def _check_consistency(a: dict[str, np.ndarray], goal: np.ndarray, where: str) -> None:
-    """Ranges in [0, 10], lidar = bags of scan, l_min = min(lidar), delta/theta from pose, goal."""
+    """Commands within the simulator's limits, ranges in [0, 10], lidar = bags of scan, l_min =
+    min(lidar), delta/theta from pose, goal."""
     tol = CONSISTENCY_TOL
+    for k, lo, hi, unit in (("v", V_MIN, V_MAX, "m/s"), ("w", W_MIN, W_MAX, "rad/s")):
+        bad = (a[k] < lo) | (a[k] > hi)  # exact: every writer clips (the expert buffer maps v, w to actions)
+        if bad.any():
+            i = _first(bad)[0]
+            raise _err(where, k, f"command {float(a[k][i])!r} outside [{lo}, {hi}] {unit}", i)
     for k in ("scan", "lidar"):
         bad = (a[k] < 0) | (a[k] > MAX_RANGE + tol)
         if bad.any():

@@ -160,6 +160,10 @@ SAMPLE_CASES = [  # (mutation, sample index, field in the message, words in the 
     (_set_elem(6, "scan", 0, -1.0), 6, "scan[0]", "outside"),
     (_set(2, "delta", 100.0), 2, "delta", "distance"),
     (_set(2, "theta", 3.0), 2, "theta", "bearing"),
+    (_set(3, "v", 1.5), 3, "v", "command 1.5 outside [0.0, 1.0] m/s"),  # the buffer would map it to action 2.0
+    (_set(0, "v", -0.01), 0, "v", "outside [0.0, 1.0]"),
+    (_set(6, "w", 1.0000001), 6, "w", "outside [-1.0, 1.0] rad/s"),
+    (_set(7, "w", -2.0), 7, "w", "outside [-1.0, 1.0]"),
 ]
 
 

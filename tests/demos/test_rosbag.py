@@ -309,3 +309,23 @@ def test_streams_that_share_no_time_are_one_clear_error(tmp_path):
     for span in ("scan 0.05-5.95 s", "odom 0.00-6.00 s", "cmd 7.02-12.92 s"):
         assert span in str(e.value)
     assert not (tmp_path / "late.json").exists()
+
+
+def test_commands_are_clipped_to_the_simulator_limits(tmp_path):
+    def fast(t, m):  # v 1.5 m/s throughout; w beyond +-1 rad/s for the first second
+        return _twist(1.5, (-1.5 if int(t * 10) % 2 else 1.25) if t < 1.0 else 0.5, m)
+
+    bag = write_ros1(tmp_path / "fast.bag", edit=_cmd(fast))
+    demo = load_demo(import_bag(bag, out=tmp_path / "fast.json"))
+    a = demo.arrays()
+    n = len(demo)
+    assert n == 54 and np.all(a["v"] == 1.0)
+    np.testing.assert_array_equal(a["w"][:10], [1.0, -1.0] * 5)
+    assert np.all(a["w"][10:] == 0.5)
+    assert demo.meta["clipped"] == {"v": n, "w": 10}
+    assert demo.meta["raw_range"] == {"v": [1.5, 1.5], "w": [-1.5, 1.25]}
+    from expertnav.demos.transitions import demo_transitions
+    from expertnav.rewards import make_reward
+
+    act = demo_transitions([demo], make_reward("expert"))["act"]  # what the expert buffer feeds the actor
+    assert act.min() >= -1.0 and act.max() <= 1.0
