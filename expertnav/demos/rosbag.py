@@ -11,7 +11,9 @@ the `rosbags <https://gitlab.com/ternaris/rosbags>`_ package (no ROS install nee
   before it. Ticks run to the earlier of the last scan and the last odometry message: the last
   command is held past its own last message (teleop_twist_keyboard publishes only on key presses).
 - Commands are clipped to the simulator's v in [0, 1] m/s, w in [-1, 1] rad/s (``meta["clipped"]``
-  counts the samples changed, ``meta["raw_range"]`` holds the raw range).
+  counts the samples changed, ``meta["raw_range"]`` holds the raw range), and the ticks before
+  the first command other than (0, 0) are dropped, as teleop records no idle start
+  (``meta["idle_ticks_dropped"]``).
 - Scans are binned to the simulator's 180 x 1 deg beams by :func:`expertnav.scan.bin_scan`.
 - The goal defaults to the last odometry position. The trajectory is cut where delta first drops
   below eta_delta = 0.3 m: that tick is left out, so the last sample is the state whose command
@@ -166,10 +168,20 @@ def resample(streams: dict[str, tuple[np.ndarray, np.ndarray]], dt_ns: int = _DT
     return out
 
 
-def _command_meta(raw: np.ndarray, vw: np.ndarray) -> dict:
+def _commands(bag: Path, cmd: np.ndarray) -> tuple[int, np.ndarray]:
+    """(number of leading idle ticks, the commands clipped to the simulator's limits)."""
+    vw = np.clip(cmd, [V_MIN, W_MIN], [V_MAX, W_MAX])  # as the simulator and the recorder clip
+    moving = (vw[:, 0] > 0) | (vw[:, 1] != 0)  # teleop's test: (0, 0) or reverse only is idle
+    if not moving.any():
+        raise DemoError(f"{bag}: every command is (0, 0) (after clipping v to [{V_MIN}, {V_MAX}]): "
+                        "the robot is never driven", path=bag)
+    return int(np.argmax(moving)), vw
+
+
+def _command_meta(raw: np.ndarray, vw: np.ndarray, idle: int) -> dict:
     """What the import did to the commands of the kept samples: raw (n,2), clipped (n,2)."""
     changed = raw != vw
-    return {"clipped": {"v": int(changed[:, 0].sum()), "w": int(changed[:, 1].sum())},
+    return {"idle_ticks_dropped": idle, "clipped": {"v": int(changed[:, 0].sum()), "w": int(changed[:, 1].sum())},
             "raw_range": {k: [float(raw[:, j].min()), float(raw[:, j].max())] for j, k in enumerate("vw")}}
 
 
@@ -195,8 +207,8 @@ def import_bag(bag: str | Path, out: str | Path, goal: Optional[Sequence[float]]
     if goal_a.size != 2 or not np.isfinite(goal_a).all():
         raise DemoError(f"{bag}: goal must be two finite numbers X,Y, got {goal!r}", path=bag)
     r = resample(streams, where=bag)
-    pose, scan, raw = r["odom"], r["scan"], r["cmd"]
-    vw = np.clip(raw, [V_MIN, W_MIN], [V_MAX, W_MAX])  # as the simulator and the recorder clip
+    idle, vw = _commands(bag, r["cmd"])
+    pose, scan, vw, raw = r["odom"][idle:], r["scan"][idle:], vw[idle:], r["cmd"][idle:]
     delta = np.hypot(goal_a[0] - pose[:, 0], goal_a[1] - pose[:, 1])
     reached = np.flatnonzero(delta < ETA_DELTA)
     if reached.size == 0:
@@ -209,8 +221,8 @@ def import_bag(bag: str | Path, out: str | Path, goal: Optional[Sequence[float]]
     final = Demo.from_arrays(world=world, source="rosbag", goal=goal_a, pose=pose[n:n + 1], scan=scan[n:n + 1],
                              v=vw[n:n + 1, 0], w=vw[n:n + 1, 1]).samples[0].to_dict()
     meta = {"bag": bag.name, "topics": {"scan": scan_topic, "odom": odom_topic, "cmd": cmd_topic},
-            "t0_ns": int(r["t_ns"][0]), "time_base": "bag record time", "resampling": "zero-order hold",
-            **_command_meta(raw[:n], vw[:n]),
+            "t0_ns": int(r["t_ns"][idle]), "time_base": "bag record time", "resampling": "zero-order hold",
+            **_command_meta(raw[:n], vw[:n], idle),
             "final": {k: final[k] for k in ("pose", "scan", "lidar", "l_min", "delta", "theta")}}
     demo = Demo.from_arrays(world=world, source="rosbag", goal=goal_a, pose=pose[:n], scan=scan[:n],
                             v=vw[:n, 0], w=vw[:n, 1], world_seed=None, layout=(), t=np.arange(n) * DT, dt=DT, meta=meta)

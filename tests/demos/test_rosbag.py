@@ -329,3 +329,21 @@ def test_commands_are_clipped_to_the_simulator_limits(tmp_path):
 
     act = demo_transitions([demo], make_reward("expert"))["act"]  # what the expert buffer feeds the actor
     assert act.min() >= -1.0 and act.max() <= 1.0
+
+
+def test_leading_idle_ticks_are_dropped(tmp_path):
+    """Like teleop, the trajectory starts at the first command other than (0, 0) (reverse-only is idle)."""
+    def idle(t, m):  # stopped (then a reverse command, clipped to 0) for the first second
+        return _twist(0.0 if t < 0.5 else -0.2, 0.0, m) if t < 1.0 else m
+
+    bag = write_ros1(tmp_path / "idle.bag", edit=_cmd(idle))
+    demo = load_demo(import_bag(bag, out=tmp_path / "idle.json"))
+    a = demo.arrays()
+    assert len(demo) == 44 and demo.meta["idle_ticks_dropped"] == 10  # ticks 0.05 .. 0.95 s
+    assert demo.meta["t0_ns"] == ms(1.05) and a["t"][0] == 0.0 and np.all(a["v"] == SPEED)
+    np.testing.assert_allclose(a["pose"][0, 0], X0 + SPEED * 1.05 * math.cos(PSI), atol=1e-9)
+    np.testing.assert_allclose(demo.start, a["pose"][0])
+    np.testing.assert_allclose(a["w"], 0.01 * np.arange(10, 54), atol=1e-12)
+    with pytest.raises(DemoError, match="every command is"):
+        import_bag(write_ros1(tmp_path / "still.bag", edit=_cmd(lambda t, m: _twist(0.0, 0.0, m))),
+                   out=tmp_path / "still.json")
