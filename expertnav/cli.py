@@ -93,7 +93,7 @@ def _demos_import_bag(a):
     from expertnav.demos.rosbag import import_bag
 
     path = import_bag(a.bag, out=a.out, goal=a.goal, scan_topic=a.scan, odom_topic=a.odom, cmd_topic=a.cmd,
-                      world=a.world)
+                      world=a.world, overwrite=a.overwrite)
     print(path)
 
 
@@ -192,7 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", required=True)
     s.add_argument("--overwrite", action="store_true",
-                   help="replace an earlier run's demo_0000.json .. in OUT (default: refuse *.json files there)")
+                   help="replace an earlier scripted collection's demo_0000.json .. in OUT, never a teleop or bag "
+                        "demo (default: refuse *.json files there)")
     s.set_defaults(fn=_demos_collect)
     s = d.add_parser("stats", help="counts and a PNG of all trajectories")
     s.add_argument("dir")
@@ -213,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--goal", type=_floats, default=None, help="X,Y (default: the last odometry position)")
     s.add_argument("--world", default="real", help="world name recorded in the header")
     s.add_argument("--out", required=True)
+    s.add_argument("--overwrite", action="store_true", help="replace the output file if it exists (default: refuse)")
     s.set_defaults(fn=_demos_import_bag)
 
     s = sub.add_parser("fit", help="fit o_v, o_w, phi_v, phi_w (eqs 6-9) from a demo folder")

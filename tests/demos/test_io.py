@@ -160,6 +160,10 @@ SAMPLE_CASES = [  # (mutation, sample index, field in the message, words in the 
     (_set_elem(6, "scan", 0, -1.0), 6, "scan[0]", "outside"),
     (_set(2, "delta", 100.0), 2, "delta", "distance"),
     (_set(2, "theta", 3.0), 2, "theta", "bearing"),
+    (_set(3, "v", 1.5), 3, "v", "command 1.5 outside [0.0, 1.0] m/s"),  # the buffer would map it to action 2.0
+    (_set(0, "v", -0.01), 0, "v", "outside [0.0, 1.0]"),
+    (_set(6, "w", 1.0000001), 6, "w", "outside [-1.0, 1.0] rad/s"),
+    (_set(7, "w", -2.0), 7, "w", "outside [-1.0, 1.0]"),
 ]
 
 
@@ -209,6 +213,18 @@ def test_not_json(tmp_path):
     p.write_text("[1, 2]")
     with pytest.raises(DemoError, match="JSON object"):
         load_demo(p)
+
+
+def test_deeply_nested_json_is_a_demo_error_naming_the_file(tmp_path):
+    p = tmp_path / "deep.json"
+    p.write_text("[" * 100_000 + "]" * 100_000)  # too deep for the decoder: RecursionError inside json
+    with pytest.raises(DemoError, match="not valid JSON") as e:
+        load_demo(p)
+    assert str(e.value).startswith(f"{p}: ") and e.value.path == p
+    write_demo(synthetic_demo(T=4), tmp_path / "ok.json")
+    with pytest.raises(DemoError, match="1 of 2 demonstration files are invalid") as e:  # the folder lists it
+        load_demo_dir(tmp_path)
+    assert [err.path for err in e.value.errors] == [p]
 
 
 def test_world_seed_may_be_null(tmp_path):

@@ -92,13 +92,16 @@ def _messages(ts, ros1: bool):
     return sorted(out, key=lambda m: m[2])
 
 
-def write_ros1(path):
+def write_ros1(path, edit=None):
+    """The 6 s drive as a ROS 1 bag; ``edit(typestore, messages)`` may change the message list first."""
     from rosbags.rosbag1 import Writer
 
     ts = get_typestore(Stores.ROS1_NOETIC)
+    msgs = _messages(ts, ros1=True)
+    msgs = sorted(edit(ts, msgs), key=lambda m: m[2]) if edit else msgs
     with Writer(path) as w:
         conns = {}
-        for topic, typ, t, msg in _messages(ts, ros1=True):
+        for topic, typ, t, msg in msgs:
             if topic not in conns:
                 conns[topic] = w.add_connection(topic, typ, typestore=ts)
             w.write(conns[topic], t, ts.serialize_ros1(msg, typ))
@@ -217,3 +220,130 @@ def test_unreadable_bags_are_one_clear_error(tmp_path, capsys):
         assert "Traceback" not in err
     assert "metadata.yaml" in err  # the empty folder: says what a ROS 2 bag folder lacks
     assert not (tmp_path / "out").exists()
+
+
+# ------------------------------------------------------------------------------ edited drives
+def _cmd(f):
+    """An ``edit`` for write_ros1 applying f(t_s, twist) -> twist or None (dropped) to each command."""
+    def edit(ts, msgs):
+        out = []
+        for topic, typ, t, msg in msgs:
+            if topic == "/cmd_vel":
+                msg = f((t - BASE_NS) / 1e9, msg)
+                if msg is None:
+                    continue
+            out.append((topic, typ, t, msg))
+        return out
+    return edit
+
+
+def _twist(v: float, w: float, msg):
+    msg.linear.x, msg.angular.z = v, w
+    return msg
+
+
+def test_an_existing_output_file_is_refused_unless_overwrite(tmp_path, capsys):
+    from expertnav.cli import main
+
+    bag = write_ros1(tmp_path / "drive.bag")
+    out = import_bag(bag, out=tmp_path / "demos")
+    before = out.read_bytes()
+    g = (X0 + 1.5 * math.cos(PSI), Y0 + 1.5 * math.sin(PSI))
+    with pytest.raises(FileExistsError, match=f"{out} already exists.*--overwrite"):
+        import_bag(bag, out=tmp_path / "demos", goal=g)
+    assert main(["demos", "import-bag", str(bag), "--out", str(out), "--goal", f"{g[0]},{g[1]}"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"expertnav: error: {out} already exists") and err.count("\n") == 1
+    assert out.read_bytes() == before
+    assert main(["demos", "import-bag", str(bag), "--out", str(out), "--goal", f"{g[0]},{g[1]}", "--overwrite"]) == 0
+    assert len(load_demo(out)) == 24
+    assert import_bag(bag, out=tmp_path / "demos", overwrite=True) == out and len(load_demo(out)) == 54
+
+
+def test_a_topic_of_the_wrong_message_type_is_named(tmp_path, capsys):
+    from expertnav.cli import main
+
+    def pose_stamped(ts, msgs):  # /odom recorded as geometry_msgs/PoseStamped
+        P = ts.types["geometry_msgs/msg/PoseStamped"]
+        return [(tp, "geometry_msgs/msg/PoseStamped", t, P(header=m.header, pose=m.pose.pose)) if tp == "/odom"
+                else (tp, typ, t, m) for tp, typ, t, m in msgs]
+
+    bag = write_ros1(tmp_path / "ps.bag", edit=pose_stamped)
+    words = rf"{bag}: odom topic '/odom' has type geometry_msgs/msg/PoseStamped, expected nav_msgs/msg/Odometry"
+    with pytest.raises(DemoError, match=words):
+        import_bag(bag, out=tmp_path / "out")
+    assert main(["demos", "import-bag", str(bag), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"expertnav: error: {bag}: odom topic") and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+
+    def vector3(ts, msgs):  # /cmd_vel recorded as a bare geometry_msgs/Vector3
+        return [(tp, "geometry_msgs/msg/Vector3", t, m.linear) if tp == "/cmd_vel" else (tp, typ, t, m)
+                for tp, typ, t, m in msgs]
+
+    with pytest.raises(DemoError, match=r"cmd topic '/cmd_vel' has type geometry_msgs/msg/Vector3, expected "
+                                        r"geometry_msgs/msg/Twist or geometry_msgs/msg/TwistStamped"):
+        import_bag(write_ros1(tmp_path / "v3.bag", edit=vector3), out=tmp_path / "out")
+
+
+def test_the_last_command_is_held_past_its_last_message(tmp_path):
+    """teleop_twist_keyboard publishes only on key presses: a silent /cmd_vel does not end the drive."""
+    bag = write_ros1(tmp_path / "quiet.bag", edit=_cmd(lambda t, m: m if t < 2.0 else None))
+    demo = load_demo(import_bag(bag, out=tmp_path / "quiet.json"))
+    a = demo.arrays()
+    assert len(demo) == 54  # to the goal, as with commands all the way
+    np.testing.assert_allclose(a["w"][:20], 0.01 * np.arange(20), atol=1e-12)
+    np.testing.assert_allclose(a["w"][20:], 0.19)  # the last command (1.92 s) held
+    np.testing.assert_allclose(a["v"], SPEED)
+
+
+def test_streams_that_share_no_time_are_one_clear_error(tmp_path):
+    late = _cmd(lambda t, m: m)
+
+    def shifted(ts, msgs):  # every command 7 s late: after the last scan and odometry message
+        return [(tp, typ, t + 7 * 10**9 if tp == "/cmd_vel" else t, m) for tp, typ, t, m in late(ts, msgs)]
+
+    bag = write_ros1(tmp_path / "late.bag", edit=shifted)
+    with pytest.raises(DemoError, match=rf"{bag}: the topics share no time") as e:
+        import_bag(bag, out=tmp_path / "late.json")
+    for span in ("scan 0.05-5.95 s", "odom 0.00-6.00 s", "cmd 7.02-12.92 s"):
+        assert span in str(e.value)
+    assert not (tmp_path / "late.json").exists()
+
+
+def test_commands_are_clipped_to_the_simulator_limits(tmp_path):
+    def fast(t, m):  # v 1.5 m/s throughout; w beyond +-1 rad/s for the first second
+        return _twist(1.5, (-1.5 if int(t * 10) % 2 else 1.25) if t < 1.0 else 0.5, m)
+
+    bag = write_ros1(tmp_path / "fast.bag", edit=_cmd(fast))
+    demo = load_demo(import_bag(bag, out=tmp_path / "fast.json"))
+    a = demo.arrays()
+    n = len(demo)
+    assert n == 54 and np.all(a["v"] == 1.0)
+    np.testing.assert_array_equal(a["w"][:10], [1.0, -1.0] * 5)
+    assert np.all(a["w"][10:] == 0.5)
+    assert demo.meta["clipped"] == {"v": n, "w": 10}
+    assert demo.meta["raw_range"] == {"v": [1.5, 1.5], "w": [-1.5, 1.25]}
+    from expertnav.demos.transitions import demo_transitions
+    from expertnav.rewards import make_reward
+
+    act = demo_transitions([demo], make_reward("expert"))["act"]  # what the expert buffer feeds the actor
+    assert act.min() >= -1.0 and act.max() <= 1.0
+
+
+def test_leading_idle_ticks_are_dropped(tmp_path):
+    """Like teleop, the trajectory starts at the first command other than (0, 0) (reverse-only is idle)."""
+    def idle(t, m):  # stopped (then a reverse command, clipped to 0) for the first second
+        return _twist(0.0 if t < 0.5 else -0.2, 0.0, m) if t < 1.0 else m
+
+    bag = write_ros1(tmp_path / "idle.bag", edit=_cmd(idle))
+    demo = load_demo(import_bag(bag, out=tmp_path / "idle.json"))
+    a = demo.arrays()
+    assert len(demo) == 44 and demo.meta["idle_ticks_dropped"] == 10  # ticks 0.05 .. 0.95 s
+    assert demo.meta["t0_ns"] == ms(1.05) and a["t"][0] == 0.0 and np.all(a["v"] == SPEED)
+    np.testing.assert_allclose(a["pose"][0, 0], X0 + SPEED * 1.05 * math.cos(PSI), atol=1e-9)
+    np.testing.assert_allclose(demo.start, a["pose"][0])
+    np.testing.assert_allclose(a["w"], 0.01 * np.arange(10, 54), atol=1e-12)
+    with pytest.raises(DemoError, match="every command is"):
+        import_bag(write_ros1(tmp_path / "still.bag", edit=_cmd(lambda t, m: _twist(0.0, 0.0, m))),
+                   out=tmp_path / "still.json")
