@@ -41,6 +41,12 @@ def _names(names: list[str]) -> str:
     return ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
 
 
+#: Files in a demo folder that describe its set: the fitted coefficients and reproduce's marker of a
+#: finished collection (``expertnav.reproduce.ensure_demos``). An overwrite removes them, so that
+#: neither stale coefficients nor another set's settings outlive the files they were made from.
+DERIVED = ("coefficients.yaml", "collected.yaml")
+
+
 def file_source(path: Path) -> str | None:
     """The ``source`` field of a demonstration file, or None where the file cannot be read as one."""
     try:
@@ -104,7 +110,9 @@ def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, 
     ``scripted`` (a teleop or bag demo, an unreadable file) and any file this run would not
     replace (a bigger run's, any other ``*.json``) are refused even so, before anything is
     written. A run cut short (an error, Ctrl-C) removes the earlier run's files it had not yet
-    replaced: the folder then holds this run's first files only, never a mix of two sets.
+    replaced: the folder then holds this run's first files only, never a mix of two sets. An
+    overwrite also removes the files derived from the earlier set (:data:`DERIVED`: its
+    ``coefficients.yaml``, fitted from it, and reproduce's ``collected.yaml``); fit again afterwards.
     """
     if expert != "scripted":
         raise ValueError(f"unknown expert {expert!r}; only 'scripted' is available (humans use 'demos teleop')")
@@ -114,6 +122,8 @@ def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, 
     t0 = time.perf_counter()
     w = load_world(world)
     replaced = check_out(out, n, overwrite)
+    for derived in DERIVED if replaced else ():  # they describe the set being replaced
+        (out / derived).unlink(missing_ok=True)
     out.mkdir(parents=True, exist_ok=True)
     sim = BatchSim(w, num_envs=1)
     drv = ScriptedExpert(w, params, cache=MapCache())

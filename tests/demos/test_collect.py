@@ -73,12 +73,22 @@ def _cut_after(monkeypatch, k: int, exc: BaseException):
 @pytest.mark.parametrize("exc", [KeyboardInterrupt(), OSError("disk full")])
 def test_cut_overwrite_leaves_no_mix_of_two_sets(tmp_path, monkeypatch, exc):
     collect(n=4, seed=0, out=tmp_path, progress=False, verbose=False)
-    (tmp_path / "coefficients.yaml").write_text("files: 4\n")  # not a demonstration: left alone
     _cut_after(monkeypatch, 2, exc)
     with pytest.raises(type(exc)):
         collect(n=4, seed=1, out=tmp_path, progress=False, verbose=False, overwrite=True)
     assert _seeds(tmp_path) == {"demo_0000.json": 1, "demo_0001.json": 1}  # the new set's first files only
-    assert (tmp_path / "coefficients.yaml").read_text() == "files: 4\n"
+
+
+def test_overwrite_removes_what_was_derived_from_the_old_set(tmp_path):
+    """Coefficients fitted from the replaced files, and reproduce's marker of them, must not outlive them."""
+    collect(n=2, seed=0, out=tmp_path, progress=False, verbose=False)
+    (tmp_path / "coefficients.yaml").write_text("files: 2\n")
+    (tmp_path / "collected.yaml").write_text("seed: 0\n")
+    (tmp_path / "notes.txt").write_text("mine\n")
+    collect(n=2, seed=1, out=tmp_path, progress=False, verbose=False, overwrite=True)
+    assert not (tmp_path / "coefficients.yaml").exists() and not (tmp_path / "collected.yaml").exists()
+    assert (tmp_path / "notes.txt").read_text() == "mine\n"  # anything else stays
+    assert set(_seeds(tmp_path).values()) == {1}
 
 
 def test_overwrite_that_runs_out_of_attempts_leaves_no_mix(tmp_path):
