@@ -12,6 +12,11 @@
     fig4_trajectories.png  policy over expert paths on the map, a grid of examples (Figure 4)
     fig5_scenarios.png     policy (and scripted expert) on every scenario world (Figure 5)
 
+The folder is written as a whole (:func:`expertnav.fileio.atomic_dir`): computed in a temp folder
+beside it (``eval.tmp-XXXX``) that replaces it at the end, ``summary.json`` last, so it holds one
+evaluation or none; temp folders of killed runs are removed by the next evaluation, and a folder
+holding other files is refused rather than replaced.
+
 Definitions (SPEC "Evaluation (Tables 4-5)"). Executed units: v = (a0 + 1) / 2 m/s, w = a1 rad/s
 (the actor output clipped to [-1, 1] first, as the simulator clips the command).
 

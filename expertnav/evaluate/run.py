@@ -12,8 +12,13 @@ from expertnav.evaluate.common import (GENERALIZATION_SEED, _load_demos, _torch_
 from expertnav.evaluate.plots import plot_fig4, plot_fig5
 from expertnav.evaluate.scenarios import default_generalization_world, evaluate_scenarios, generalization
 from expertnav.evaluate.tables import table4, table5
+from expertnav.fileio import atomic_dir, atomic_write, new_file_mode
 from expertnav.rundir import stored_config
 from expertnav.worlds import World, load_world
+
+#: what an evaluation writes: its folder holds these and nothing else (it is replaced as a whole)
+EVAL_FILES = ("table4.json", "table5.json", "scenarios.json", "generalization.json", "summary.json",
+              "trajectories.npz", "fig4_trajectories.png", "fig5_scenarios.png")
 
 
 def _fmt(x, spec: str = ".2f") -> str:
@@ -60,38 +65,71 @@ def _check_generalization(world, episodes) -> None:
         load_world(world)
 
 
+def _check_out_dir(out: Path) -> None:
+    """An evaluation replaces its whole folder: refuse one that holds anything else (a run folder)."""
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise NotADirectoryError(f"cannot evaluate into {out}: it is a file, not a folder")
+    foreign = sorted(p.name for p in out.iterdir()
+                     if p.name not in EVAL_FILES and not (p.name.startswith(".") and p.name.endswith(".tmp")))
+    if foreign:
+        raise ValueError(f"cannot evaluate into {out}: it holds {', '.join(foreign[:3])}"
+                         f"{f' and {len(foreign) - 3} more' if len(foreign) > 3 else ''}, which an evaluation "
+                         f"did not write, and an evaluation replaces its whole folder; choose another one")
+
+
 def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str] = None, episodes: int = 100,
                     coefficients: Optional[Mapping[str, float]] = None, *, train_world: Optional[str] = None,
                     sim_config=None, label: str = "policy", seed: int = GENERALIZATION_SEED,
                     scenarios: bool = True, figures: bool = True, verbose: bool = True,
-                    threads: Optional[int] = 1) -> dict:
+                    threads: Optional[int] = 1, extra: Optional[Mapping] = None) -> dict:
     """Evaluate ``policy`` (obs (N, 24) -> actor-space actions (N, 2), or an Actor) against
     ``demos`` (a folder or a list of :class:`~expertnav.demos.schema.Demo`); write the files listed in
     :mod:`expertnav.evaluate` into ``out_dir`` and return the summary dict (``table4``, ``table5`` with
     ``policy`` / ``expert`` aggregates, ``scenarios``, ``generalization``, ``files``).
 
+    The files are computed into a temp folder next to ``out_dir`` that replaces it at the end, so
+    ``out_dir`` holds one whole evaluation or none, never a mix of two (an error or a kill midway
+    leaves the previous one); a folder that holds other files than :data:`EVAL_FILES` is refused.
+
     ``world``: the generalization world (default :func:`default_generalization_world` of
     ``train_world``). ``coefficients``: of the expert-feature reward used for r_ep (default:
     Table 3). ``sim_config``: a SimConfig or its dict (the run's ``env.sim``; max_steps is fixed
     at 500). ``episodes``: generalization pairs (>= 1). ``threads``: torch threads while evaluating
-    (None: leave as is). A world that does not load or ``episodes`` < 1 raise before anything
+    (None: leave as is). ``extra``: more keys for the summary (evaluate_run's ``checkpoint``).
+    A world that does not load, ``episodes`` < 1 or a refused ``out_dir`` raise before anything
     is computed or written.
     """
     with _torch_threads(threads):
         return _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, train_world, sim_config,
-                                label, seed, scenarios, figures, verbose)
+                                label, seed, scenarios, figures, verbose, dict(extra or {}))
 
 
 def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, train_world, sim_config, label, seed,
-                     scenarios, figures, verbose) -> dict:
+                     scenarios, figures, verbose, extra) -> dict:
     fn = as_policy(policy)
     gen_world = world or default_generalization_world(train_world)
     _check_generalization(gen_world, episodes)  # before minutes of Tables 4-5 and any file
     demos = _load_demos(demos)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    files: dict[str, str] = {}
+    _check_out_dir(out)
+    with atomic_dir(out) as work:
+        summary = _evaluate_into(fn, demos, work, gen_world, episodes, coefficients, train_world, sim_config,
+                                 label, seed, scenarios, figures)
+        summary = {"label": label, "out_dir": str(out), **summary, **extra,
+                   "files": {k: str(out / Path(v).name) for k, v in summary["files"].items()}}
+        summary["files"]["summary"] = str(out / "summary.json")
+        _write_json(summary, work / "summary.json")  # last: reproduce's mark of a whole evaluation
+    if verbose:
+        print(format_summary(summary))
+    return summary
 
+
+def _evaluate_into(fn, demos, out: Path, gen_world, episodes, coefficients, train_world, sim_config, label, seed,
+                   scenarios, figures) -> dict:
+    """Every file but summary.json into ``out``; the summary without label and out_dir."""
+    files: dict[str, str] = {}
     t4 = table4(fn, demos)
     files["table4"] = str(_write_json(t4, out / "table4.json"))
 
@@ -102,8 +140,8 @@ def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, trai
         if r is not None:
             traj[f"policy_{i:04d}"] = r["path"].astype(np.float32)
             traj[f"expert_{i:04d}"] = expert_positions(d).astype(np.float32)
-    np.savez_compressed(out / "trajectories.npz", **traj)
-    files["trajectories"] = str(out / "trajectories.npz")
+    files["trajectories"] = str(atomic_write(out / "trajectories.npz", lambda f: np.savez_compressed(f, **traj),
+                                             binary=True, mode=new_file_mode()))
 
     scen = evaluate_scenarios(fn, sim_config=sim_config, coefficients=coefficients) if scenarios else []
     scen_public = [{k: v for k, v in s.items() if not k.startswith("_")} for s in scen]
@@ -116,15 +154,8 @@ def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, trai
     if figures:
         files["fig4"] = str(plot_fig4(t5["episodes"], runs, demos, out / "fig4_trajectories.png", label=label))
         files["fig5"] = str(plot_fig5(scen, out / "fig5_scenarios.png", label=label))
-
-    summary = {"label": label, "out_dir": str(out), "table4": t4,
-               "table5": {k: v for k, v in t5.items() if k != "episodes"},
-               "scenarios": scen_public, "generalization": gen, "files": files}
-    _write_json(summary, out / "summary.json")
-    summary["files"]["summary"] = str(out / "summary.json")
-    if verbose:
-        print(format_summary(summary))
-    return summary
+    return {"table4": t4, "table5": {k: v for k, v in t5.items() if k != "episodes"},
+            "scenarios": scen_public, "generalization": gen, "files": files}
 
 
 def evaluate_run(run_dir: str | Path, demos, world: Optional[str] = None, episodes: int = 100,
@@ -155,9 +186,7 @@ def evaluate_run(run_dir: str | Path, demos, world: Optional[str] = None, episod
     kw.setdefault("train_world", env.get("world"))
     kw.setdefault("sim_config", env.get("sim"))
     kw.setdefault("label", run_dir.name)
-    summary = evaluate_policy(policy, demos, out_dir or run_dir / "eval", world=world, episodes=episodes,
-                              coefficients=coefficients if coefficients is not None else meta.get("coefficients"), **kw)
-    summary["checkpoint"] = {k: meta.get(k) for k in ("path", "step", "updates") if k in meta}
-    if "summary" in summary["files"]:
-        _write_json(summary, Path(summary["files"]["summary"]))
-    return summary
+    checkpoint = {k: meta.get(k) for k in ("path", "step", "updates") if k in meta}
+    return evaluate_policy(policy, demos, out_dir or run_dir / "eval", world=world, episodes=episodes,
+                           coefficients=coefficients if coefficients is not None else meta.get("coefficients"),
+                           extra={"checkpoint": checkpoint}, **kw)

@@ -1,0 +1,69 @@
+"""What an evaluation leaves in its folder: one whole evaluation or none, and what it says it skipped."""
+
+import json
+import shutil
+
+import pytest
+
+from expertnav.controllers import go_to_goal
+from expertnav.evaluate import evaluate_policy, evaluate_run
+from expertnav.reproduce import evaluated
+
+from ._policies import actor_policy
+
+QUICK = dict(episodes=2, scenarios=False, figures=False, verbose=False)
+
+
+def _snapshot(folder):
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def _die(*a, **k):
+    raise RuntimeError("killed midway")
+
+
+def test_a_run_that_dies_midway_keeps_the_previous_evaluation(setup, tmp_path, monkeypatch):
+    out = tmp_path / "eval"
+    evaluate_policy(go_to_goal, setup["demos_dir"], out, **QUICK)
+    before = _snapshot(out)
+    assert "table4.json" in before and "summary.json" in before
+    import expertnav.evaluate.run as run_mod
+
+    monkeypatch.setattr(run_mod, "generalization", _die)  # after Tables 4-5 are computed
+    with pytest.raises(RuntimeError, match="killed midway"):
+        evaluate_policy(actor_policy(setup["actor"]), setup["demos_dir"], out, **QUICK)
+    assert _snapshot(out) == before  # not the new table4.json beside the old summary.json
+    assert [p.name for p in tmp_path.iterdir()] == ["eval"]  # no temp folder left
+
+
+def test_a_first_evaluation_that_dies_leaves_none(setup, tmp_path, monkeypatch):
+    run = tmp_path / "run"
+    shutil.copytree(setup["run"] / "checkpoints", run / "checkpoints")
+    import expertnav.evaluate.run as run_mod
+
+    with monkeypatch.context() as m:
+        m.setattr(run_mod, "generalization", _die)
+        with pytest.raises(RuntimeError):
+            evaluate_run(run, setup["demos_dir"], **QUICK)
+    assert sorted(p.name for p in run.iterdir()) == ["checkpoints"] and not evaluated(run)
+    s = evaluate_run(run, setup["demos_dir"], **QUICK)
+    assert evaluated(run)  # reproduce's mark of a whole evaluation
+    assert all((run / "eval" / f).is_file() for f in ("table4.json", "table5.json", "trajectories.npz"))
+    assert s["out_dir"] == str(run / "eval") and all(str(run / "eval") in f for f in s["files"].values())
+    assert json.loads((run / "eval" / "summary.json").read_text())["checkpoint"] == s["checkpoint"]
+
+
+def test_temp_folders_of_killed_runs_are_removed(setup, tmp_path):
+    stale = tmp_path / "eval.tmp-k1ll3d"  # what a run killed before its swap leaves
+    stale.mkdir()
+    (stale / "table4.json").write_text("{}")
+    evaluate_policy(go_to_goal, setup["demos_dir"], tmp_path / "eval", **QUICK)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["eval"]
+
+
+def test_a_folder_with_other_files_is_refused(setup, tmp_path):
+    """An evaluation replaces its whole folder: never one that holds a run or notes."""
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match="notes.txt"):
+        evaluate_policy(go_to_goal, setup["demos_dir"], tmp_path, **QUICK)
+    assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
