@@ -28,7 +28,9 @@ and the sample count.
 
 Table 5: every file whose world can be loaded is replayed from its start pose and goal in
 ``load_world(demo.world).with_obstacles(demo.layout_obstacles())``; files with the same world
-and layout share one :class:`~expertnav.sim.BatchSim` (one env per file). An episode ends at the
+and layout share one :class:`~expertnav.sim.BatchSim` (one env per file). The other files (a typo,
+a rosbag's world 'real') are left out of both columns and listed under ``skipped`` (the summary
+names them); none left is a ValueError before anything is computed. An episode ends at the
 goal, a collision or 500 steps. Per episode: ``step_delta`` = steps_policy - steps_expert (steps
 = commands executed; the expert's = its number of samples), ``r_ep`` = sum of the eq-18 rewards
 of its transitions with the expert-feature immediate reward (the checkpoint's coefficients, or

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from collections import OrderedDict
-from typing import Optional, Sequence
+from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -60,24 +60,48 @@ def _layout_key(demo) -> str:
     return json.dumps([demo.world, demo.layout], sort_keys=True)
 
 
-def rollout_demos(policy: PolicyFn, demos: Sequence, sim_config=None, reward_fn=None) -> tuple[list, list]:
-    """Replay every demo's start/goal/layout with ``policy``: one BatchSim per distinct world +
-    layout (one env per file). Returns (per-file results in the order of ``demos``, None for a file
-    whose world cannot be loaded; the list of skipped files with the reason)."""
+def _demo_worlds(demos: Sequence) -> tuple[list, list[dict]]:
+    """Group ``demos`` by world + layout and load each group's world: ([(world, file indices)], the
+    skipped files with the reason, for the groups whose world cannot be loaded)."""
     from expertnav.worlds import WorldError, load_world
 
     groups: "OrderedDict[str, list[int]]" = OrderedDict()
     for i, d in enumerate(demos):
         groups.setdefault(_layout_key(d), []).append(i)
-    out: list = [None] * len(demos)
-    skipped = []
+    loaded, skipped = [], []
     for idx in groups.values():
         d0 = demos[idx[0]]
         try:
-            world = load_world(d0.world).with_obstacles(d0.layout_obstacles())
+            loaded.append((load_world(d0.world).with_obstacles(d0.layout_obstacles()), idx))
         except WorldError as e:
             skipped += [{"file": _name(demos[i], i), "reason": f"world {d0.world!r}: {e}"} for i in idx]
-            continue
+    return loaded, skipped
+
+
+def skipped_phrase(skipped: Sequence[Mapping]) -> str:
+    """'N file(s) (first reason: FILE: REASON)' for the files Table 5 could not replay."""
+    if not skipped:
+        return "0 files"
+    first = skipped[0]
+    return f"{len(skipped)} file{'s' if len(skipped) != 1 else ''} (first reason: {first['file']}: {first['reason']})"
+
+
+def check_replayable(demos: Sequence) -> list[dict]:
+    """The files of ``demos`` that Table 5 cannot replay (their world does not load), as
+    :func:`rollout_demos` skips them; a ValueError when that is every file."""
+    loaded, skipped = _demo_worlds(demos)
+    if not loaded:
+        raise ValueError(f"no demo file can be replayed for Table 5: skipped {skipped_phrase(skipped)}")
+    return skipped
+
+
+def rollout_demos(policy: PolicyFn, demos: Sequence, sim_config=None, reward_fn=None) -> tuple[list, list]:
+    """Replay every demo's start/goal/layout with ``policy``: one BatchSim per distinct world +
+    layout (one env per file). Returns (per-file results in the order of ``demos``, None for a file
+    whose world cannot be loaded; the list of skipped files with the reason)."""
+    loaded, skipped = _demo_worlds(demos)
+    out: list = [None] * len(demos)
+    for world, idx in loaded:
         seeds = [demos[i].world_seed if demos[i].world_seed is not None else i for i in idx]
         res = rollout_fixed(policy, world, [demos[i].start for i in idx], [demos[i].goal for i in idx],
                             seeds=seeds, sim_config=sim_config, reward_fn=reward_fn)

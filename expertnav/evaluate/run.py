@@ -10,6 +10,7 @@ import numpy as np
 from expertnav.evaluate.common import (GENERALIZATION_SEED, _load_demos, _torch_threads, _write_json, as_policy,
                                        expert_positions, load_policy)
 from expertnav.evaluate.plots import plot_fig4, plot_fig5
+from expertnav.evaluate.rollouts import check_replayable, skipped_phrase
 from expertnav.evaluate.scenarios import default_generalization_world, evaluate_scenarios, generalization
 from expertnav.evaluate.tables import table4, table5
 from expertnav.fileio import atomic_dir, atomic_write, new_file_mode
@@ -48,6 +49,8 @@ def format_summary(summary: Mapping) -> str:
                 ("sum L2 (m)", _fmt(p["l2_total"]), "-"),
                 ("succ/coll/tout", f"{p['success']:.0%}/{p['collision']:.0%}/{p['timeout']:.0%}", "100%/0%/0%")]
         lines += [f"  {name:14s}{a:>22s}{b:>16s}" for name, a, b in rows]
+    if t5.get("skipped"):
+        lines.append(f"Table 5 skipped {skipped_phrase(t5['skipped'])}")
     if summary.get("scenarios"):
         lines.append("scenarios: " + ", ".join(f"{s['world'].split('/')[-1]} {s['end']}" for s in summary["scenarios"]))
     lines.append(f"generalization in {g['world']} ({g['episodes']} pairs): success {g['success']:.0%}, "
@@ -98,8 +101,8 @@ def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str
     Table 3). ``sim_config``: a SimConfig or its dict (the run's ``env.sim``; max_steps is fixed
     at 500). ``episodes``: generalization pairs (>= 1). ``threads``: torch threads while evaluating
     (None: leave as is). ``extra``: more keys for the summary (evaluate_run's ``checkpoint``).
-    A world that does not load, ``episodes`` < 1 or a refused ``out_dir`` raise before anything
-    is computed or written.
+    A world that does not load, ``episodes`` < 1, no demo file that Table 5 can
+    replay or a refused ``out_dir`` raise before anything is computed or written.
     """
     with _torch_threads(threads):
         return _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, train_world, sim_config,
@@ -112,6 +115,7 @@ def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, trai
     gen_world = world or default_generalization_world(train_world)
     _check_generalization(gen_world, episodes)  # before minutes of Tables 4-5 and any file
     demos = _load_demos(demos)
+    check_replayable(demos)
     out = Path(out_dir)
     _check_out_dir(out)
     with atomic_dir(out) as work:

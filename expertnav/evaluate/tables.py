@@ -9,7 +9,7 @@ import numpy as np
 from expertnav.constants import MAX_EPISODE_STEPS, PAPER_COEFFICIENTS, action_to_command
 from expertnav.evaluate.common import (END_NAMES, PolicyFn, _actions, _expert_reward, _f, _mean, _name, _sd,
                                        expert_positions, l2_to_path)
-from expertnav.evaluate.rollouts import rollout_demos
+from expertnav.evaluate.rollouts import rollout_demos, skipped_phrase
 
 
 def table4(policy: PolicyFn, demos: Sequence) -> dict:
@@ -84,14 +84,17 @@ def aggregate_episodes(eps: Sequence[Mapping], vw: Sequence[np.ndarray]) -> dict
 
 def table5(policy: PolicyFn, demos: Sequence, coefficients=None, sim_config=None) -> tuple[dict, list]:
     """Trajectory level (Table 5). Returns (the table dict with per-episode records, the raw
-    rollouts per file for plotting, None where skipped)."""
+    rollouts per file for plotting, None where skipped). The expert's row is over the files rolled
+    out, as the policy's is; a ValueError when no file can be."""
     reward_fn = _expert_reward(coefficients)
     runs, skipped = rollout_demos(policy, demos, sim_config=sim_config, reward_fn=reward_fn)
-    r_exp = expert_returns(demos, reward_fn)
+    kept = [i for i, r in enumerate(runs) if r is not None]
+    if not kept:
+        raise ValueError(f"no demo file can be replayed for Table 5: skipped {skipped_phrase(skipped)}")
+    r_exp = dict(zip(kept, expert_returns([demos[i] for i in kept], reward_fn)))
     eps, vws = [], []
-    for i, (d, r) in enumerate(zip(demos, runs)):
-        if r is None:
-            continue
+    for i in kept:
+        d, r = demos[i], runs[i]
         ref = expert_positions(d)
         l2 = l2_to_path(r["path"][:, :2], ref)
         vw = r["vw"]
@@ -106,7 +109,7 @@ def table5(policy: PolicyFn, demos: Sequence, coefficients=None, sim_config=None
         vws.append(vw)
     table = {
         "policy": aggregate_episodes(eps, vws),
-        "expert": expert_row(demos, reward_fn),
+        "expert": expert_row([demos[i] for i in kept], reward_fn),
         "coefficients": dict(PAPER_COEFFICIENTS if coefficients is None else coefficients),
         "coefficients_source": "checkpoint" if coefficients is not None else "paper Table 3",
         "max_steps": MAX_EPISODE_STEPS,

@@ -1,12 +1,14 @@
 """What an evaluation leaves in its folder: one whole evaluation or none, and what it says it skipped."""
 
+import dataclasses
 import json
 import shutil
 
 import pytest
 
 from expertnav.controllers import go_to_goal
-from expertnav.evaluate import evaluate_policy, evaluate_run
+from expertnav.demos.io import write_demo
+from expertnav.evaluate import evaluate_policy, evaluate_run, format_summary
 from expertnav.reproduce import evaluated
 
 from ._policies import actor_policy
@@ -67,3 +69,39 @@ def test_a_folder_with_other_files_is_refused(setup, tmp_path):
     with pytest.raises(ValueError, match="notes.txt"):
         evaluate_policy(go_to_goal, setup["demos_dir"], tmp_path, **QUICK)
     assert [p.name for p in tmp_path.iterdir()] == ["notes.txt"]
+
+
+def _typo(demo):
+    return dataclasses.replace(demo, world="expert_hal")
+
+
+def test_table5_expert_row_counts_only_the_files_rolled_out(setup, tmp_path):
+    demos = setup["demos"]
+    d = tmp_path / "demos"
+    for i, demo in enumerate(demos):
+        write_demo(demo, d / f"demo_{i:04d}.json")
+    write_demo(_typo(demos[0]), d / "demo_0003.json")
+    s = evaluate_policy(go_to_goal, d, tmp_path / "eval", **QUICK)
+    p, e = s["table5"]["policy"], s["table5"]["expert"]
+    assert p["episodes"] == e["episodes"] == len(demos)
+    assert e["steps_mean"] == pytest.approx(sum(len(x) for x in demos) / len(demos))
+    assert s["table4"]["files"] == len(demos) + 1  # Table 4 needs no world: every file
+    text = format_summary(s)
+    assert "skipped 1 file (first reason: demo_0003.json: world 'expert_hal': no world named" in text
+
+
+def test_no_file_left_for_table5_is_an_error_before_any_file(setup, tmp_path, capsys):
+    from expertnav.cli import main
+
+    d = tmp_path / "typo_demos"
+    for i, demo in enumerate(setup["demos"]):
+        write_demo(_typo(demo), d / f"demo_{i:04d}.json")
+    with pytest.raises(ValueError, match="no demo file can be replayed for Table 5: skipped 3 files"):
+        evaluate_policy(go_to_goal, d, tmp_path / "eval", **QUICK)
+    assert not (tmp_path / "eval").exists()
+    run = tmp_path / "run"
+    shutil.copytree(setup["run"] / "checkpoints", run / "checkpoints")
+    assert main(["evaluate", str(run), "--demos", str(d), "--episodes", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("expertnav: error: no demo file can be replayed") and err.count("\n") == 1
+    assert sorted(p.name for p in run.iterdir()) == ["checkpoints"]
