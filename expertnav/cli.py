@@ -112,7 +112,7 @@ def _train(a):
 def _evaluate(a):
     from expertnav.evaluate import evaluate_run
 
-    evaluate_run(a.run_dir, demos=a.demos, world=a.world, episodes=a.episodes)
+    evaluate_run(a.run_dir, demos=a.demos, world=a.world, episodes=a.episodes, coefficients=a.coefficients)
 
 
 def _reproduce(a):
@@ -234,6 +234,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--demos", required=True)
     s.add_argument("--world", default=None, help="world for the generalization run")
     s.add_argument("--episodes", type=_positive_int, default=100)
+    s.add_argument("--coefficients", default=None, metavar="FILE",
+                   help="coefficients.yaml for r_ep (default: the checkpoint's, else the paper's Table 3); "
+                        "give every method of a comparison the same one")
     s.set_defaults(fn=_evaluate)
 
     s = sub.add_parser("reproduce", help="the paper's whole comparison")

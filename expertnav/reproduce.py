@@ -106,7 +106,6 @@ def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False) ->
     import json
 
     from expertnav.evaluate import evaluate_run
-    from expertnav.features import load_coefficients
     from expertnav.train import train
 
     run = Path(run_dir)
@@ -117,10 +116,10 @@ def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False) ->
     else:
         summary = train(cfg, run, resume=(run / "checkpoints" / "state.pt").exists(), progress=progress)
     if not evaluated(run):
-        # every method's r_ep uses the same (fitted) coefficients, so the columns compare
+        # every method's r_ep uses the same (fitted) coefficients, so the columns compare; the file
+        # itself is passed so that table5.json names it as their source
         coeff = Path(demos) / "coefficients.yaml"
-        coefficients = load_coefficients(coeff) if coeff.exists() else None
-        evaluate_run(run, demos=demos, episodes=cfg.train.eval_episodes, coefficients=coefficients)
+        evaluate_run(run, demos=demos, episodes=cfg.train.eval_episodes, coefficients=coeff if coeff.exists() else None)
     return summary
 
 

@@ -49,7 +49,9 @@ def test_local_reproduce_resumes_and_reports(tmp_path, demos, monkeypatch):
         run = out / "runs" / m / "seed_0"
         step = json.loads((run / "done.json").read_text())["step"]
         assert 300 <= step < 300 + 16  # the budget, rounded up to whole steps of the 16 envs
-        assert (run / "eval" / "table5.json").exists()
+        t5 = json.loads((run / "eval" / "table5.json").read_text())
+        # both methods' r_ep with the comparison's own fit (a baseline's checkpoint has none), named
+        assert t5["coefficients_source"] == f"file {out / 'demos' / 'coefficients.yaml'}"
     assert (out / "learning_curves.png").stat().st_size > 5000
     # a finished run is not trained again; an evaluation cut short is done again
     run = out / "runs" / "hc_w_obs" / "seed_0"

@@ -33,8 +33,9 @@ a rosbag's world 'real') are left out of both columns and listed under ``skipped
 names them); none left is a ValueError before anything is computed. An episode ends at the
 goal, a collision or 500 steps. Per episode: ``step_delta`` = steps_policy - steps_expert (steps
 = commands executed; the expert's = its number of samples), ``r_ep`` = sum of the eq-18 rewards
-of its transitions with the expert-feature immediate reward (the checkpoint's coefficients, or
-Table 3 when it has none), mean v and mean |w| of the executed commands, ``l2`` = sum over the
+of its transitions with the expert-feature immediate reward (``coefficients``: a mapping or a
+coefficients file; :func:`evaluate_run` defaults to the checkpoint's, or Table 3 when it has none;
+``coefficients_source`` says which), mean v and mean |w| of the executed commands, ``l2`` = sum over the
 policy positions (start included) of the distance to the nearest expert position (the samples'
 poses plus the pose the last command reached, ``meta["final"]``). Aggregates: mean and S.D. over
 episodes (``l2_total`` the sum), v and |w| mean and S.D. pooled over all steps of all episodes

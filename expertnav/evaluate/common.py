@@ -6,6 +6,7 @@ import contextlib
 import dataclasses
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any, Callable, Mapping, Optional
 
@@ -165,3 +166,16 @@ def _expert_reward(coefficients: Optional[Mapping[str, float]]):
     from expertnav.rewards import make_reward
 
     return make_reward("expert", dict(PAPER_COEFFICIENTS if coefficients is None else coefficients))
+
+
+def resolve_coefficients(coefficients, source: Optional[str] = None) -> tuple[Optional[dict], str]:
+    """The r_ep coefficients and where they come from: None -> (None, 'paper Table 3'); a path ->
+    (:func:`expertnav.features.load_coefficients` of it, 'file PATH'); a mapping -> (it, ``source`` or
+    'given')."""
+    if coefficients is None:
+        return None, "paper Table 3"
+    if isinstance(coefficients, (str, os.PathLike)):
+        from expertnav.features import load_coefficients
+
+        return load_coefficients(coefficients), source or f"file {coefficients}"
+    return dict(coefficients), source or "given"

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
-from typing import Any, Mapping, Optional
+from typing import Any, Mapping, Optional, Union
 
 import numpy as np
 
 from expertnav.evaluate.common import (GENERALIZATION_SEED, _load_demos, _torch_threads, _write_json, as_policy,
-                                       expert_positions, load_policy)
+                                       expert_positions, load_policy, resolve_coefficients)
 from expertnav.evaluate.plots import plot_fig4, plot_fig5
 from expertnav.evaluate.rollouts import check_replayable, skipped_phrase
 from expertnav.evaluate.scenarios import default_generalization_world, evaluate_scenarios, generalization
@@ -17,6 +18,7 @@ from expertnav.fileio import atomic_dir, atomic_write, new_file_mode
 from expertnav.rundir import stored_config
 from expertnav.worlds import World, load_world
 
+Coefficients = Union[None, str, os.PathLike, Mapping[str, float]]
 #: what an evaluation writes: its folder holds these and nothing else (it is replaced as a whole)
 EVAL_FILES = ("table4.json", "table5.json", "scenarios.json", "generalization.json", "summary.json",
               "trajectories.npz", "fig4_trajectories.png", "fig5_scenarios.png")
@@ -49,6 +51,8 @@ def format_summary(summary: Mapping) -> str:
                 ("sum L2 (m)", _fmt(p["l2_total"]), "-"),
                 ("succ/coll/tout", f"{p['success']:.0%}/{p['collision']:.0%}/{p['timeout']:.0%}", "100%/0%/0%")]
         lines += [f"  {name:14s}{a:>22s}{b:>16s}" for name, a, b in rows]
+    if t5.get("coefficients_source"):
+        lines.append(f"r_ep coefficients: {t5['coefficients_source']}")
     if t5.get("skipped"):
         lines.append(f"Table 5 skipped {skipped_phrase(t5['skipped'])}")
     if summary.get("scenarios"):
@@ -83,10 +87,11 @@ def _check_out_dir(out: Path) -> None:
 
 
 def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str] = None, episodes: int = 100,
-                    coefficients: Optional[Mapping[str, float]] = None, *, train_world: Optional[str] = None,
+                    coefficients: Coefficients = None, *, train_world: Optional[str] = None,
                     sim_config=None, label: str = "policy", seed: int = GENERALIZATION_SEED,
                     scenarios: bool = True, figures: bool = True, verbose: bool = True,
-                    threads: Optional[int] = 1, extra: Optional[Mapping] = None) -> dict:
+                    threads: Optional[int] = 1, coefficients_source: Optional[str] = None,
+                    extra: Optional[Mapping] = None) -> dict:
     """Evaluate ``policy`` (obs (N, 24) -> actor-space actions (N, 2), or an Actor) against
     ``demos`` (a folder or a list of :class:`~expertnav.demos.schema.Demo`); write the files listed in
     :mod:`expertnav.evaluate` into ``out_dir`` and return the summary dict (``table4``, ``table5`` with
@@ -97,20 +102,22 @@ def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str
     leaves the previous one); a folder that holds other files than :data:`EVAL_FILES` is refused.
 
     ``world``: the generalization world (default :func:`default_generalization_world` of
-    ``train_world``). ``coefficients``: of the expert-feature reward used for r_ep (default:
-    Table 3). ``sim_config``: a SimConfig or its dict (the run's ``env.sim``; max_steps is fixed
-    at 500). ``episodes``: generalization pairs (>= 1). ``threads``: torch threads while evaluating
-    (None: leave as is). ``extra``: more keys for the summary (evaluate_run's ``checkpoint``).
-    A world that does not load, ``episodes`` < 1, no demo file that Table 5 can
+    ``train_world``). ``coefficients``: of the expert-feature reward used for r_ep, a mapping or a
+    coefficients file (default: Table 3); ``coefficients_source`` says where a mapping came from
+    (default 'given'). ``sim_config``: a SimConfig or its dict (the run's ``env.sim``; max_steps is
+    fixed at 500). ``episodes``: generalization pairs (>= 1). ``threads``: torch threads while
+    evaluating (None: leave as is). ``extra``: more keys for the summary (evaluate_run's
+    ``checkpoint``). A world that does not load, ``episodes`` < 1, no demo file that Table 5 can
     replay or a refused ``out_dir`` raise before anything is computed or written.
     """
+    coefficients, source = resolve_coefficients(coefficients, coefficients_source)
     with _torch_threads(threads):
-        return _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, train_world, sim_config,
-                                label, seed, scenarios, figures, verbose, dict(extra or {}))
+        return _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, source, train_world,
+                                sim_config, label, seed, scenarios, figures, verbose, dict(extra or {}))
 
 
-def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, train_world, sim_config, label, seed,
-                     scenarios, figures, verbose, extra) -> dict:
+def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, source, train_world, sim_config, label,
+                     seed, scenarios, figures, verbose, extra) -> dict:
     fn = as_policy(policy)
     gen_world = world or default_generalization_world(train_world)
     _check_generalization(gen_world, episodes)  # before minutes of Tables 4-5 and any file
@@ -119,8 +126,8 @@ def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, trai
     out = Path(out_dir)
     _check_out_dir(out)
     with atomic_dir(out) as work:
-        summary = _evaluate_into(fn, demos, work, gen_world, episodes, coefficients, train_world, sim_config,
-                                 label, seed, scenarios, figures)
+        summary = _evaluate_into(fn, demos, work, gen_world, episodes, coefficients, source, train_world,
+                                 sim_config, label, seed, scenarios, figures)
         summary = {"label": label, "out_dir": str(out), **summary, **extra,
                    "files": {k: str(out / Path(v).name) for k, v in summary["files"].items()}}
         summary["files"]["summary"] = str(out / "summary.json")
@@ -130,14 +137,14 @@ def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, trai
     return summary
 
 
-def _evaluate_into(fn, demos, out: Path, gen_world, episodes, coefficients, train_world, sim_config, label, seed,
-                   scenarios, figures) -> dict:
+def _evaluate_into(fn, demos, out: Path, gen_world, episodes, coefficients, source, train_world, sim_config, label,
+                   seed, scenarios, figures) -> dict:
     """Every file but summary.json into ``out``; the summary without label and out_dir."""
     files: dict[str, str] = {}
     t4 = table4(fn, demos)
     files["table4"] = str(_write_json(t4, out / "table4.json"))
 
-    t5, runs = table5(fn, demos, coefficients=coefficients, sim_config=sim_config)
+    t5, runs = table5(fn, demos, coefficients=coefficients, sim_config=sim_config, coefficients_source=source)
     files["table5"] = str(_write_json(t5, out / "table5.json"))
     traj = {}
     for i, (d, r) in enumerate(zip(demos, runs)):
@@ -164,14 +171,15 @@ def _evaluate_into(fn, demos, out: Path, gen_world, episodes, coefficients, trai
 
 def evaluate_run(run_dir: str | Path, demos, world: Optional[str] = None, episodes: int = 100,
                  policy: Any = None, out_dir: Optional[str | Path] = None,
-                 coefficients: Optional[Mapping[str, float]] = None, **kw) -> dict:
+                 coefficients: Coefficients = None, **kw) -> dict:
     """Evaluate a run folder's policy (``RUN_DIR/checkpoints/latest.pt``) into ``RUN_DIR/eval/``.
 
     ``policy``: evaluate this callable instead of the checkpoint's actor (the run's config still
     gives the simulator settings, the training world and the coefficients when it has them).
-    ``coefficients``: the expert-feature coefficients for r_ep; default the checkpoint's, else
-    Table 3. Pass the same ones to every method of a comparison (a baseline's checkpoint has none).
-    Other keywords go to :func:`evaluate_policy`.
+    ``coefficients``: the expert-feature coefficients for r_ep, a mapping or a coefficients file
+    (`expertnav evaluate --coefficients FILE`); default the checkpoint's, else Table 3. Pass the
+    same ones to every method of a comparison (a baseline's checkpoint has none, an 'ours' run's
+    has its own fit). Other keywords go to :func:`evaluate_policy`.
     """
     run_dir = Path(run_dir)
     meta: dict = {}
@@ -190,7 +198,9 @@ def evaluate_run(run_dir: str | Path, demos, world: Optional[str] = None, episod
     kw.setdefault("train_world", env.get("world"))
     kw.setdefault("sim_config", env.get("sim"))
     kw.setdefault("label", run_dir.name)
+    if coefficients is None and meta.get("coefficients") is not None:
+        coefficients = meta["coefficients"]
+        kw.setdefault("coefficients_source", "checkpoint")
     checkpoint = {k: meta.get(k) for k in ("path", "step", "updates") if k in meta}
     return evaluate_policy(policy, demos, out_dir or run_dir / "eval", world=world, episodes=episodes,
-                           coefficients=coefficients if coefficients is not None else meta.get("coefficients"),
-                           extra={"checkpoint": checkpoint}, **kw)
+                           coefficients=coefficients, extra={"checkpoint": checkpoint}, **kw)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Mapping, Sequence
+from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -82,10 +82,12 @@ def aggregate_episodes(eps: Sequence[Mapping], vw: Sequence[np.ndarray]) -> dict
     }
 
 
-def table5(policy: PolicyFn, demos: Sequence, coefficients=None, sim_config=None) -> tuple[dict, list]:
+def table5(policy: PolicyFn, demos: Sequence, coefficients=None, sim_config=None,
+           coefficients_source: Optional[str] = None) -> tuple[dict, list]:
     """Trajectory level (Table 5). Returns (the table dict with per-episode records, the raw
     rollouts per file for plotting, None where skipped). The expert's row is over the files rolled
-    out, as the policy's is; a ValueError when no file can be."""
+    out, as the policy's is; a ValueError when no file can be. ``coefficients_source``: what the
+    table says the r_ep coefficients are (default 'paper Table 3' without any, else 'given')."""
     reward_fn = _expert_reward(coefficients)
     runs, skipped = rollout_demos(policy, demos, sim_config=sim_config, reward_fn=reward_fn)
     kept = [i for i, r in enumerate(runs) if r is not None]
@@ -111,7 +113,7 @@ def table5(policy: PolicyFn, demos: Sequence, coefficients=None, sim_config=None
         "policy": aggregate_episodes(eps, vws),
         "expert": expert_row([demos[i] for i in kept], reward_fn),
         "coefficients": dict(PAPER_COEFFICIENTS if coefficients is None else coefficients),
-        "coefficients_source": "checkpoint" if coefficients is not None else "paper Table 3",
+        "coefficients_source": coefficients_source or ("paper Table 3" if coefficients is None else "given"),
         "max_steps": MAX_EPISODE_STEPS,
         "skipped": skipped,
         "units": {"v": "m/s", "w": "rad/s", "l2": "m (summed over positions)", "path_length": "m"},

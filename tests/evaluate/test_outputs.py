@@ -6,6 +6,7 @@ import shutil
 
 import pytest
 
+from expertnav.constants import PAPER_COEFFICIENTS
 from expertnav.controllers import go_to_goal
 from expertnav.demos.io import write_demo
 from expertnav.evaluate import evaluate_policy, evaluate_run, format_summary
@@ -105,3 +106,23 @@ def test_no_file_left_for_table5_is_an_error_before_any_file(setup, tmp_path, ca
     err = capsys.readouterr().err
     assert err.startswith("expertnav: error: no demo file can be replayed") and err.count("\n") == 1
     assert sorted(p.name for p in run.iterdir()) == ["checkpoints"]
+
+
+def test_cli_coefficients_file_is_used_and_named(setup, tmp_path, capsys):
+    from expertnav.cli import main
+    from expertnav.features import fit_dir, load_coefficients, write_coefficients
+
+    coeff = write_coefficients(fit_dir(setup["demos_dir"]), tmp_path / "c.yaml")
+    run = tmp_path / "run"
+    shutil.copytree(setup["run"] / "checkpoints", run / "checkpoints")
+    argv = ["evaluate", str(run), "--demos", str(setup["demos_dir"]), "--episodes", "2"]
+    assert main(argv + ["--coefficients", str(coeff)]) == 0
+    t5 = json.loads((run / "eval" / "table5.json").read_text())
+    assert t5["coefficients"] == load_coefficients(coeff) != PAPER_COEFFICIENTS
+    assert t5["coefficients_source"] == f"file {coeff}"
+    assert f"r_ep coefficients: file {coeff}" in capsys.readouterr().out
+    # a file that is not there: one line, and the evaluation already there stays
+    before = _snapshot(run / "eval")
+    assert main(argv + ["--coefficients", str(tmp_path / "nope.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert "nope.yaml does not exist" in err and err.count("\n") == 1 and _snapshot(run / "eval") == before
