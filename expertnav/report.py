@@ -12,9 +12,13 @@ from expertnav.paper import DDPG_METHODS, METHODS, TABLE3, TABLE4, TABLE5
 
 T4_ROWS = [("Mean v_delta", "v_delta_mean"), ("S.D. v_delta", "v_delta_sd"), ("Mean w_delta", "w_delta_mean"),
            ("S.D. w_delta", "w_delta_sd"), ("MAE v (m/s)", "mae_v"), ("MAE abs w (rad/s)", "mae_abs_w")]
+#: the paper's rows, and (not in the paper) step_delta and L2 over the successful episodes only: a
+#: policy that crashes early scores a small step_delta and L2 over all episodes
 T5_ROWS = [("Mean step_delta", "step_delta_mean"), ("S.D. step_delta", "step_delta_sd"),
+           ("Mean step_delta, successes only", "step_delta_success_mean"),
            ("Mean r_ep", "r_ep_mean"), ("S.D. r_ep", "r_ep_sd"), ("Mean v", "v_mean"), ("S.D. v", "v_sd"),
            ("Mean abs w", "w_mean"), ("S.D. abs w", "w_sd"), ("Mean L2", "l2_mean"), ("S.D. L2", "l2_sd"),
+           ("Mean L2, successes only", "l2_success_mean"),
            ("Sum L2", "l2_total"), ("success", "success"), ("collision", "collision"), ("timeout", "timeout")]
 
 
@@ -29,6 +33,10 @@ def _pm(values: Sequence[float], digits: int = 2) -> str:
     if len(vals) == 1:
         return f"{vals[0]:.{digits}f}"
     return f"{np.mean(vals):.{digits}f} ± {np.std(vals):.{digits}f}"
+
+
+def _num(x: Optional[float], digits: int = 2) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
 
 
 def _t5(row: dict) -> dict:
@@ -132,8 +140,10 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
             row.append(ours + (f" (paper {paper:.2f})" if paper is not None else ""))
         rows.append(row)
     md += ["## Table 5: trajectory level, from each expert file's start to its goal\n",
-           "L2 = sum over policy positions of the distance to the nearest expert position (m). "
-           "Expert: mean v 0.59, mean |w| 0.52 in the paper.\n", _table(header, rows), ""]
+           "L2 = sum over policy positions of the distance to the nearest expert position (m). The "
+           "successes-only rows (not in the paper) leave out the failed episodes, whose early end makes "
+           "step_delta and L2 small. Expert: mean v 0.59, mean |w| 0.52 in the paper.\n",
+           _table(header, rows), ""]
     md += ["## Figures\n"]
     if figs:
         md += ["Learning curves (success / collision / timeout on the fixed pairs, against updates and wall "
@@ -184,14 +194,14 @@ def write_main_report(out: Path, run: Path, demos: Path, baseline: dict, wall: f
     if t4:
         md += ["## Table 4 (action level)\n",
                _table(["metric", "ours", "paper (ours w/ buffer)"],
-                      [[n_, f"{t4.get(k, float('nan')):.3f}", f"{TABLE4['ours_w_buffer'][k]:.2f}"
-                        if k in TABLE4["ours_w_buffer"] else "-"] for n_, k in T4_ROWS]), ""]
+                      [[n_, _num(t4.get(k), 3), _num(TABLE4["ours_w_buffer"].get(k))] for n_, k in T4_ROWS]), ""]
     if t5:
         p = _t5(t5["policy"])
         md += ["## Table 5 (trajectory level, from each expert start to its goal in expert_hall)\n",
+               "The successes-only rows are not in the paper: they leave out the failed episodes, whose "
+               "early end makes step_delta and L2 small.\n",
                _table(["metric", "ours", "paper (ours w/ buffer)"],
-                      [[n_, f"{p.get(k, float('nan')):.3f}", f"{TABLE5['ours_w_buffer'][k]:.2f}"
-                        if k in TABLE5["ours_w_buffer"] else "-"] for n_, k in T5_ROWS]), ""]
+                      [[n_, _num(p.get(k), 3), _num(TABLE5["ours_w_buffer"].get(k))] for n_, k in T5_ROWS]), ""]
     if gen:
         md += [f"## Generalization ({gen.get('world', 'unseen world')})\n",
                "```\n" + json.dumps({k: v for k, v in gen.items() if not isinstance(v, list)}, indent=1) + "\n```\n"]

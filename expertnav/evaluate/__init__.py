@@ -41,7 +41,9 @@ poses plus the pose the last command reached, ``meta["final"]``). Aggregates: me
 episodes (``l2_total`` the sum), v and |w| mean and S.D. pooled over all steps of all episodes
 (as the Expert column of the paper, whose S.D. is over samples), and the end rates, which sum to
 1. Every S.D. is the population one (ddof = 0). The paper does not say how failed episodes enter
-step_delta; here every episode does, and ``step_delta_success_mean`` is over successes only.
+step_delta; here every episode does, and ``step_delta_success_mean`` / ``_sd`` and
+``l2_success_mean`` / ``_sd`` are over successes only (None without one): an early crash scores a
+small step_delta and L2.
 
 Generalization: :func:`expertnav.rollout.rollout_pairs` on ``episodes`` random start/goal pairs
 (fixed seed :data:`GENERALIZATION_SEED`, the world's own spawn distances) in a world the policy

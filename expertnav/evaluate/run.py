@@ -28,6 +28,13 @@ def _fmt(x, spec: str = ".2f") -> str:
     return "-" if x is None else format(x, spec)
 
 
+def _pm(row: Mapping, key: str, sd_spec: str = ".2f") -> str:
+    """'MEAN +- SD' of ``row[key + '_mean']`` and ``_sd``; '-' without a mean (no success to average)."""
+    if row.get(key + "_mean") is None:
+        return "-"
+    return f"{_fmt(row[key + '_mean'])} +- {_fmt(row.get(key + '_sd'), sd_spec)}"
+
+
 def format_summary(summary: Mapping) -> str:
     """The short table printed by :func:`evaluate_policy`."""
     t4, t5 = summary["table4"], summary["table5"]
@@ -41,16 +48,17 @@ def format_summary(summary: Mapping) -> str:
         f"Table 5 ({p.get('episodes', 0)} episodes){'':8s}{'policy':>14s}{'expert':>14s}",
     ]
     if p.get("episodes"):
-        rows = [("step_delta", f"{_fmt(p['step_delta_mean'])} +- {_fmt(p['step_delta_sd'], '.1f')}", "-"),
-                ("r_ep", f"{_fmt(p['r_ep_mean'])} +- {_fmt(p['r_ep_sd'], '.1f')}",
-                 f"{_fmt(e['r_ep_mean'])} +- {_fmt(e['r_ep_sd'], '.1f')}"),
-                ("v (m/s)", f"{_fmt(p['v_mean'])} +- {_fmt(p['v_sd'])}", f"{_fmt(e['v_mean'])} +- {_fmt(e['v_sd'])}"),
-                ("|w| (rad/s)", f"{_fmt(p['abs_w_mean'])} +- {_fmt(p['abs_w_sd'])}",
-                 f"{_fmt(e['abs_w_mean'])} +- {_fmt(e['abs_w_sd'])}"),
-                ("L2 (m)", f"{_fmt(p['l2_mean'])} +- {_fmt(p['l2_sd'], '.1f')}", "-"),
+        succ = "successes only"
+        rows = [("step_delta", _pm(p, "step_delta", ".1f"), "-"),
+                (f"  {succ}", _pm(p, "step_delta_success", ".1f"), "-"),
+                ("r_ep", _pm(p, "r_ep", ".1f"), _pm(e, "r_ep", ".1f")),
+                ("v (m/s)", _pm(p, "v"), _pm(e, "v")),
+                ("|w| (rad/s)", _pm(p, "abs_w"), _pm(e, "abs_w")),
+                ("L2 (m)", _pm(p, "l2", ".1f"), "-"),
+                (f"  {succ}", _pm(p, "l2_success", ".1f"), "-"),
                 ("sum L2 (m)", _fmt(p["l2_total"]), "-"),
                 ("succ/coll/tout", f"{p['success']:.0%}/{p['collision']:.0%}/{p['timeout']:.0%}", "100%/0%/0%")]
-        lines += [f"  {name:14s}{a:>22s}{b:>16s}" for name, a, b in rows]
+        lines += [f"  {name:16s}{a:>20s}{b:>16s}" for name, a, b in rows]
     if t5.get("coefficients_source"):
         lines.append(f"r_ep coefficients: {t5['coefficients_source']}")
     if t5.get("skipped"):

@@ -126,3 +126,16 @@ def test_cli_coefficients_file_is_used_and_named(setup, tmp_path, capsys):
     assert main(argv + ["--coefficients", str(tmp_path / "nope.yaml")]) == 2
     err = capsys.readouterr().err
     assert "nope.yaml does not exist" in err and err.count("\n") == 1 and _snapshot(run / "eval") == before
+
+
+def test_summary_shows_successes_only_rows(setup, tmp_path):
+    s = evaluate_policy(go_to_goal, setup["demos_dir"], tmp_path / "eval", **QUICK)
+    p = s["table5"]["policy"]
+    eps = json.loads((tmp_path / "eval" / "table5.json").read_text())["episodes"]
+    ok = [ep for ep in eps if ep["end"] == "goal"]
+    assert ok and p["l2_success_mean"] == pytest.approx(sum(ep["l2"] for ep in ok) / len(ok))
+    lines = format_summary(s).splitlines()
+    step_i = next(i for i, line in enumerate(lines) if line.strip().startswith("step_delta"))
+    l2_i = next(i for i, line in enumerate(lines) if line.strip().startswith("L2 (m)"))
+    assert "successes only" in lines[step_i + 1] and f"{p['step_delta_success_mean']:.2f}" in lines[step_i + 1]
+    assert "successes only" in lines[l2_i + 1] and f"{p['l2_success_mean']:.2f}" in lines[l2_i + 1]
