@@ -44,7 +44,7 @@ def format_summary(summary: Mapping) -> str:
         f"evaluation of {summary['label']} -> {summary['out_dir']}",
         f"Table 4 ({t4['samples']} samples): v_delta {_fmt(t4['v_delta_mean'])} +- {_fmt(t4['v_delta_sd'])} m/s, "
         f"w_delta {_fmt(t4['w_delta_mean'])} +- {_fmt(t4['w_delta_sd'])} rad/s "
-        f"(MAE v {_fmt(t4['mae_v'])}, w {_fmt(t4['mae_w'])})",
+        f"(MAE v {_fmt(t4['mae_v'])}, MAE signed w {_fmt(t4['mae_w'])}, MAE |w| {_fmt(t4.get('mae_abs_w'))})",
         f"Table 5 ({p.get('episodes', 0)} episodes){'':8s}{'policy':>14s}{'expert':>14s}",
     ]
     if p.get("episodes"):

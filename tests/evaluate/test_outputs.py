@@ -139,3 +139,10 @@ def test_summary_shows_successes_only_rows(setup, tmp_path):
     l2_i = next(i for i, line in enumerate(lines) if line.strip().startswith("L2 (m)"))
     assert "successes only" in lines[step_i + 1] and f"{p['step_delta_success_mean']:.2f}" in lines[step_i + 1]
     assert "successes only" in lines[l2_i + 1] and f"{p['l2_success_mean']:.2f}" in lines[l2_i + 1]
+
+
+def test_summary_says_which_mae_of_w(setup, tmp_path):
+    s = evaluate_policy(go_to_goal, setup["demos_dir"], tmp_path / "eval", **QUICK)
+    t4 = s["table4"]
+    t4_line = next(line for line in format_summary(s).splitlines() if line.startswith("Table 4"))
+    assert f"MAE signed w {t4['mae_w']:.2f}" in t4_line and f"MAE |w| {t4['mae_abs_w']:.2f}" in t4_line
