@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Optional, Sequence
+from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
@@ -37,6 +37,27 @@ def _pm(values: Sequence[float], digits: int = 2) -> str:
 
 def _num(x: Optional[float], digits: int = 2) -> str:
     return "-" if x is None else f"{x:.{digits}f}"
+
+
+def _same_or_pm(values: Sequence[Optional[float]], digits: int = 2) -> str:
+    """One value when all are the same (the expert's row of every run of a comparison), else mean ± S.D."""
+    vals = [v for v in values if v is not None]
+    if vals and np.ptp(vals) <= 1e-9 * max(1.0, float(np.max(np.abs(vals)))):
+        return f"{vals[0]:.{digits}f}"
+    return _pm(vals, digits)
+
+
+def _with_paper(ours: str, paper: Optional[float]) -> str:
+    return ours + (f" (paper {paper:.2f})" if paper is not None else "")
+
+
+def _eval_pairs(runs: Iterable[Path]) -> str:
+    """'N' fixed evaluation pairs of ``runs`` (their stored ``train.eval_episodes``), 'N1/N2' when they
+    differ, 'the' when no run has a config."""
+    from expertnav.rundir import stored_config
+
+    ns = {((stored_config(r) or {}).get("train") or {}).get("eval_episodes") for r in runs} - {None}
+    return "/".join(str(n) for n in sorted(ns)) if ns else "the"
 
 
 def _t5(row: dict) -> dict:
@@ -110,7 +131,8 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
     if peer:
         rows.append([f"SB3 TD3, hc_obs ({peer['steps']} steps)", f"{peer['success']:.2f}",
                      f"{peer['collision']:.2f}", f"{peer['timeout']:.2f}", "1"])
-    md += ["## Goal reaching (training_arena, 100 fixed start/goal pairs 1.5-6 m apart)\n",
+    pairs = _eval_pairs(r for rs in runs.values() for r in rs)
+    md += [f"## Goal reaching (training_arena, {pairs} fixed start/goal pairs 1.5-6 m apart)\n",
            _table(["method", "success", "collision", "timeout", "seeds"], rows), ""]
     # Table 4
     t4 = {m: [_load(r / "eval" / "table4.json") for r in rs] for m, rs in runs.items()}
@@ -126,23 +148,26 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
     md += ["## Table 4: action level, policy vs expert on every expert state\n",
            "v_delta = v_policy - v_expert, w_delta = |w_policy| - |w_expert|.\n", _table(header, rows), ""]
     # Table 5
-    t5 = {m: [_t5(_load(r / "eval" / "table5.json")["policy"]) for r in rs if (r / "eval" / "table5.json").exists()]
-          for m, rs in runs.items()}
+    t5_files = {m: [_load(r / "eval" / "table5.json") for r in rs if (r / "eval" / "table5.json").exists()]
+                for m, rs in runs.items()}
+    t5 = {m: [_t5(t["policy"]) for t in ts] for m, ts in t5_files.items()}
+    expert = [_t5(t["expert"]) for ts in t5_files.values() for t in ts if t.get("expert")]
     if peer and peer.get("table5"):
         t5["sb3_peer"] = [_t5(peer["table5"])]
         header.append("SB3 TD3 hc_obs")
+    header.append("Expert (ours)")
     rows = []
     for name, key in T5_ROWS:
         row = [name]
         for m in t5:
-            ours = _pm([t.get(key) for t in t5[m]])
-            paper = TABLE5.get(m, {}).get(key)
-            row.append(ours + (f" (paper {paper:.2f})" if paper is not None else ""))
+            row.append(_with_paper(_pm([t.get(key) for t in t5[m]]), TABLE5.get(m, {}).get(key)))
+        row.append(_with_paper(_same_or_pm([e.get(key) for e in expert]), TABLE5["expert"].get(key)))
         rows.append(row)
     md += ["## Table 5: trajectory level, from each expert file's start to its goal\n",
            "L2 = sum over policy positions of the distance to the nearest expert position (m). The "
            "successes-only rows (not in the paper) leave out the failed episodes, whose early end makes "
-           "step_delta and L2 small. Expert: mean v 0.59, mean |w| 0.52 in the paper.\n",
+           "step_delta and L2 small. Expert (ours): the demonstrations themselves (v and |w| over their "
+           "samples, r_ep of their transitions; the paper's expert: mean v 0.59, mean |w| 0.52).\n",
            _table(header, rows), ""]
     md += ["## Figures\n"]
     if figs:
@@ -196,12 +221,13 @@ def write_main_report(out: Path, run: Path, demos: Path, baseline: dict, wall: f
                _table(["metric", "ours", "paper (ours w/ buffer)"],
                       [[n_, _num(t4.get(k), 3), _num(TABLE4["ours_w_buffer"].get(k))] for n_, k in T4_ROWS]), ""]
     if t5:
-        p = _t5(t5["policy"])
+        p, e = _t5(t5["policy"]), _t5(t5.get("expert") or {})
         md += ["## Table 5 (trajectory level, from each expert start to its goal in expert_hall)\n",
                "The successes-only rows are not in the paper: they leave out the failed episodes, whose "
                "early end makes step_delta and L2 small.\n",
-               _table(["metric", "ours", "paper (ours w/ buffer)"],
-                      [[n_, _num(p.get(k), 3), _num(TABLE5["ours_w_buffer"].get(k))] for n_, k in T5_ROWS]), ""]
+               _table(["metric", "ours", "expert (ours)", "paper (ours w/ buffer)", "paper (expert)"],
+                      [[n_, _num(p.get(k), 3), _num(e.get(k), 3), _num(TABLE5["ours_w_buffer"].get(k)),
+                        _num(TABLE5["expert"].get(k))] for n_, k in T5_ROWS]), ""]
     if gen:
         md += [f"## Generalization ({gen.get('world', 'unseen world')})\n",
                "```\n" + json.dumps({k: v for k, v in gen.items() if not isinstance(v, list)}, indent=1) + "\n```\n"]
