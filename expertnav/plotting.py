@@ -1,7 +1,7 @@
 """Matplotlib drawing of world maps and trajectories, shared by every figure.
 
 ``draw_world(ax, world, layout)`` draws the static obstacles filled grey (walls, boxes, polygons,
-circles; thin segments as lines) and the placed movers / layout in orange. ``save_world_png``
+circles; thin segments as lines) and the placed movers / layout in purple. ``save_world_png``
 is `expertnav worlds show NAME`. Figures are made with :func:`new_figure` (a bare
 ``matplotlib.figure.Figure`` on the Agg canvas), so nothing here touches pyplot's global backend
 and it works headless.
@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon, Rectangle
 
 STATIC_COLOR = "0.55"  #: grey for static obstacles
-LAYOUT_COLOR = "tab:orange"  #: movers as placed (a demo's layout)
+LAYOUT_COLOR = "tab:purple"  #: movers as placed (a demo's layout); not a colour of the policy's paths
 START_COLOR = "tab:green"
 GOAL_COLOR = "tab:red"
 

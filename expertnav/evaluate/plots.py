@@ -10,7 +10,10 @@ import numpy as np
 
 from expertnav.evaluate.common import _name, expert_positions
 
+#: end of an episode -> (colour of the policy's path and end marker, end marker)
 END_STYLE = {"goal": ("tab:blue", "o"), "collision": ("tab:red", "X"), "timeout": ("tab:orange", "s")}
+END_LABELS = {"goal": "policy, reached goal", "collision": "policy, collision (X: where)",
+              "timeout": "policy, timeout (square: last pose)"}
 
 
 def _zoom(ax, world, pts: np.ndarray, pad: float = 1.0, min_span: float = 4.0) -> None:
@@ -23,16 +26,23 @@ def _zoom(ax, world, pts: np.ndarray, pad: float = 1.0, min_span: float = 4.0) -
     ax.set_ylim(lo[1], hi[1])
 
 
-def _legend_handles():
+def legend_handles(placed: bool = False) -> list:
+    """The legend of Figures 4-5: the expert, the policy's path for each end (in its colour, with
+    its end marker), start, goal and, with ``placed``, the placed obstacles (a demo's layout)."""
     from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
 
-    return [Line2D([], [], color="k", ls="--", lw=1.4, label="expert"),
-            Line2D([], [], color="tab:blue", lw=1.8, label="policy, reached goal"),
-            Line2D([], [], color="tab:red", lw=1.8, label="policy, failed"),
-            Line2D([], [], color="tab:green", marker="o", ls="", label="start"),
-            Line2D([], [], color="tab:red", marker="*", ms=11, ls="", label="goal"),
-            Line2D([], [], color="tab:red", marker="X", ms=8, ls="", label="collision"),
-            Line2D([], [], color="tab:orange", marker="s", ms=7, ls="", label="timeout")]
+    from expertnav.plotting import GOAL_COLOR, LAYOUT_COLOR, START_COLOR
+
+    handles = [Line2D([], [], color="k", ls="--", lw=1.4, label="expert")]
+    for end, (color, marker) in END_STYLE.items():
+        mark = {} if end == "goal" else {"marker": marker, "ms": 8, "mec": "k", "mew": 0.5}
+        handles.append(Line2D([], [], color=color, lw=1.8, label=END_LABELS[end], **mark))
+    handles += [Line2D([], [], color=START_COLOR, marker="o", ls="", label="start"),
+                Line2D([], [], color=GOAL_COLOR, marker="*", ms=11, ls="", mec="k", mew=0.4, label="goal")]
+    if placed:
+        handles.append(Patch(facecolor=LAYOUT_COLOR, edgecolor=LAYOUT_COLOR, label="placed obstacle"))
+    return handles
 
 
 def _draw_episode(ax, path: np.ndarray, end: str, expert: Optional[np.ndarray], start, goal) -> None:
@@ -40,8 +50,7 @@ def _draw_episode(ax, path: np.ndarray, end: str, expert: Optional[np.ndarray], 
 
     if expert is not None and len(expert):
         ax.plot(expert[:, 0], expert[:, 1], "--", color="k", lw=1.4, zorder=6)
-    color = "tab:blue" if end == "goal" else END_STYLE[end][0]
-    ax.plot(path[:, 0], path[:, 1], "-", color=color, lw=1.8, zorder=7)
+    ax.plot(path[:, 0], path[:, 1], "-", color=END_STYLE[end][0], lw=1.8, zorder=7)
     if end != "goal":
         ax.plot([path[-1, 0]], [path[-1, 1]], END_STYLE[end][1], color=END_STYLE[end][0], ms=9, zorder=8,
                 mec="k", mew=0.5)
@@ -110,12 +119,14 @@ def plot_fig4(eps: Sequence[Mapping], runs: Sequence, demos: Sequence, out_png: 
         axes[0].text(0.5, 0.5, "no episode to show", ha="center", va="center", transform=axes[0].transAxes)
     fig.suptitle(f"Fig. 4 - {label} (solid) vs expert (dashed) from the expert files' start and goal",
                  fontsize=11)
-    return _save_figure(fig, out_png, margin=0.04)
+    placed = any(by_file[eps[ei]["file"]][0].layout for ei in chosen)
+    return _save_figure(fig, out_png, margin=0.04, placed=placed)
 
 
-def _save_figure(fig, out_png: str | Path, margin: float) -> Path:
+def _save_figure(fig, out_png: str | Path, margin: float, placed: bool = False) -> Path:
     """Shared legend at the bottom, layout inside ``margin`` top and bottom, PNG at 110 dpi."""
-    fig.legend(handles=_legend_handles(), loc="lower center", ncol=7 if fig.get_figwidth() > 8 else 3,
+    handles = legend_handles(placed)
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles) if fig.get_figwidth() > 8 else 3,
                fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, margin, 1, 1 - margin))
     out_png = Path(out_png)
