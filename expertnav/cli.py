@@ -115,6 +115,13 @@ def _evaluate(a):
     evaluate_run(a.run_dir, demos=a.demos, world=a.world, episodes=a.episodes, coefficients=a.coefficients)
 
 
+def _figures(a):
+    from expertnav.figures import plot_runs
+
+    for path in plot_runs(a.runs, a.out, x=a.x):
+        print(path)
+
+
 def _reproduce(a):
     from expertnav.reproduce import reproduce
 
@@ -238,6 +245,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="coefficients.yaml for r_ep (default: the checkpoint's, else the paper's Table 3); "
                         "give every method of a comparison the same one")
     s.set_defaults(fn=_evaluate)
+
+    s = sub.add_parser("figures", help="Figures 6-7 (Q curves) and learning curves of hand-trained runs")
+    s.add_argument("runs", nargs="+", metavar="RUN", help="a run folder (or its metrics.jsonl); LABEL=RUN: "
+                   "the runs of one LABEL are seeds of one curve (default label: RUN)")
+    s.add_argument("--out", required=True, metavar="PNG",
+                   help="the Q curves; the learning curves go beside it, as NAME_learning_curves.png")
+    s.add_argument("--x", default="wall", choices=["wall", "step", "both"], help="x axis of the Q curves")
+    s.set_defaults(fn=_figures)
 
     s = sub.add_parser("reproduce", help="the paper's whole comparison")
     s.add_argument("--out", required=True)

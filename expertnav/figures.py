@@ -7,6 +7,8 @@ Both read run folders written by :mod:`expertnav.train` (``RUN_DIR/metrics.jsonl
                    "H.C. w/o obs.": [Path("runs/hc_s0")]}, "fig6_7_q_wall.png", x="wall")
     plot_learning_curves(runs, "learning_curves.png", baseline={"go-to-goal": 0.41})
 
+:func:`plot_runs` is `expertnav figures RUN [RUN ...] --out PNG`: both figures of hand-trained runs.
+
 Each method is one colour: the mean over its seeds as a line and the spread over seeds as a
 band (``band="minmax"``, the default, or ``"sd"`` for mean +- one S.D.). Seeds are put on a
 common x grid by linear interpolation, each only inside the x range it covers, so a seed that
@@ -277,3 +279,38 @@ def plot_learning_curves(runs: RunsArg, out_png: str | Path,
     bandtxt = "min-max" if band == "minmax" else "+-1 S.D."
     return _finish(fig, axes, title or f"Learning curves (line: mean over seeds, band: {bandtxt})", out_png,
                    any_data)
+
+
+def runs_from_args(runs: Sequence[Union[str, Path]]) -> dict[str, list[Path]]:
+    """``{label: [run, ...]}`` of command-line arguments ``RUN`` (labelled by itself) or ``LABEL=RUN``
+    (the runs of one label are its seeds). A run that does not exist or has no metrics.jsonl raises
+    FileNotFoundError, before anything is drawn."""
+    out: dict[str, list[Path]] = {}
+    for arg in runs:
+        text = str(arg)
+        label, sep, path = text.partition("=")
+        if not sep or not label or not path or Path(text).exists():  # a path with '=' in it stays a path
+            label, path = text, text
+        run = Path(path)
+        if not run.exists():
+            raise FileNotFoundError(f"{run}: no such run folder")
+        if not metrics_path(run).is_file():
+            raise FileNotFoundError(f"{metrics_path(run)}: no metrics file (expected RUN_DIR/metrics.jsonl)")
+        out.setdefault(label, []).append(run)
+    if not out:
+        raise ValueError("no run to draw")
+    return out
+
+
+def plot_runs(runs: Sequence[Union[str, Path]], out_png: str | Path, x: str = "wall",
+              band: str = "minmax") -> tuple[Path, Path]:
+    """`expertnav figures`: Figures 6-7 (:func:`plot_q_curves`, against ``x``) into ``out_png`` and
+    the learning curves (:func:`plot_learning_curves`) beside it as ``NAME_learning_curves.png``,
+    of the runs :func:`runs_from_args` reads. Returns both paths."""
+    named = runs_from_args(runs)
+    out_png = Path(out_png)
+    if not out_png.suffix:
+        out_png = out_png.with_suffix(".png")
+    q = plot_q_curves(named, out_png, x=x, band=band)
+    lc = plot_learning_curves(named, out_png.with_name(f"{out_png.stem}_learning_curves{out_png.suffix}"), band=band)
+    return q, lc

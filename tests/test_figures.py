@@ -83,3 +83,37 @@ def test_plots_without_data(tmp_path):
     assert plot_learning_curves({"none": [empty]}, tmp_path / "lc.png").is_file()
     with pytest.raises(ValueError):
         plot_q_curves({"none": [empty]}, tmp_path / "q.png", x="nope")
+
+
+def test_figures_cli_draws_q_and_learning_curves(runs, tmp_path, capsys):
+    from expertnav.cli import main
+
+    a0, a1 = runs["Ours w/ buffer"][:2]
+    b0 = runs["H.C. w/o obs."][0]
+    out = tmp_path / "figs" / "q.png"
+    assert main(["figures", f"ours={a0}", f"ours={a1}", str(b0), "--out", str(out), "--x", "both"]) == 0
+    lc = out.with_name("q_learning_curves.png")
+    assert capsys.readouterr().out.split() == [str(out), str(lc)]
+    import matplotlib.image as mpimg
+
+    for png in (out, lc):
+        img = mpimg.imread(png)
+        assert img.shape[0] > 300 and img[..., :3].std() > 0.02, png
+    one = tmp_path / "wall.png"
+    assert main(["figures", str(a0), "--out", str(one)]) == 0  # --x wall, the default: one row
+    assert mpimg.imread(out).shape[0] > 1.5 * mpimg.imread(one).shape[0]  # --x both: wall and step rows
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda p: p / "missing_run", "missing_run: no such run folder"),
+    (lambda p: p.mkdir() or p, "metrics.jsonl: no metrics file"),
+])
+def test_figures_cli_bad_run_is_one_line(runs, tmp_path, capsys, make, match):
+    from expertnav.cli import main
+
+    bad = make(tmp_path / "bad")
+    out = tmp_path / "q.png"
+    assert main(["figures", str(runs["Ours w/ buffer"][0]), str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("expertnav: error:") and match in err and err.count("\n") == 1
+    assert not out.exists()
