@@ -12,6 +12,11 @@
     fig4_trajectories.png  policy over expert paths on the map, a grid of examples (Figure 4)
     fig5_scenarios.png     policy (and scripted expert) on every scenario world (Figure 5)
 
+The folder is written as a whole (:func:`expertnav.fileio.atomic_dir`): computed in a temp folder
+beside it (``eval.tmp-XXXX``) that replaces it at the end, ``summary.json`` last, so it holds one
+evaluation or none; temp folders of killed runs are removed by the next evaluation, and a folder
+holding other files is refused rather than replaced.
+
 Definitions (SPEC "Evaluation (Tables 4-5)"). Executed units: v = (a0 + 1) / 2 m/s, w = a1 rad/s
 (the actor output clipped to [-1, 1] first, as the simulator clips the command).
 
@@ -23,17 +28,22 @@ and the sample count.
 
 Table 5: every file whose world can be loaded is replayed from its start pose and goal in
 ``load_world(demo.world).with_obstacles(demo.layout_obstacles())``; files with the same world
-and layout share one :class:`~expertnav.sim.BatchSim` (one env per file). An episode ends at the
+and layout share one :class:`~expertnav.sim.BatchSim` (one env per file). The other files (a typo,
+a rosbag's world 'real') are left out of both columns and listed under ``skipped`` (the summary
+names them); none left is a ValueError before anything is computed. An episode ends at the
 goal, a collision or 500 steps. Per episode: ``step_delta`` = steps_policy - steps_expert (steps
 = commands executed; the expert's = its number of samples), ``r_ep`` = sum of the eq-18 rewards
-of its transitions with the expert-feature immediate reward (the checkpoint's coefficients, or
-Table 3 when it has none), mean v and mean |w| of the executed commands, ``l2`` = sum over the
+of its transitions with the expert-feature immediate reward (``coefficients``: a mapping or a
+coefficients file; :func:`evaluate_run` defaults to the checkpoint's, or Table 3 when it has none;
+``coefficients_source`` says which), mean v and mean |w| of the executed commands, ``l2`` = sum over the
 policy positions (start included) of the distance to the nearest expert position (the samples'
 poses plus the pose the last command reached, ``meta["final"]``). Aggregates: mean and S.D. over
 episodes (``l2_total`` the sum), v and |w| mean and S.D. pooled over all steps of all episodes
 (as the Expert column of the paper, whose S.D. is over samples), and the end rates, which sum to
 1. Every S.D. is the population one (ddof = 0). The paper does not say how failed episodes enter
-step_delta; here every episode does, and ``step_delta_success_mean`` is over successes only.
+step_delta; here every episode does, and ``step_delta_success_mean`` / ``_sd`` and
+``l2_success_mean`` / ``_sd`` are over successes only (None without one): an early crash scores a
+small step_delta and L2.
 
 Generalization: :func:`expertnav.rollout.rollout_pairs` on ``episodes`` random start/goal pairs
 (fixed seed :data:`GENERALIZATION_SEED`, the world's own spawn distances) in a world the policy
