@@ -373,8 +373,9 @@ def _stop(proc: subprocess.Popen) -> None:
             proc.wait(timeout=5)
 
 
-@pytest.mark.slow
-def test_ros_node_drives_fake_robot_to_goal(policy_path, tmp_path):
+def _ros_session(tmp_path, peer: str):
+    """Skip without ROS; else a master on a free loopback port: (env, port, logs, master process),
+    with log files for the master, the node and ``peer``."""
     why = _ros_ready()
     if why:
         pytest.skip(why)
@@ -382,9 +383,15 @@ def test_ros_node_drives_fake_robot_to_goal(policy_path, tmp_path):
     env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_IP="127.0.0.1",
                ROS_HOME=str(tmp_path / "ros_home"), ROS_LOG_DIR=str(tmp_path / "ros_log"), PYTHONUNBUFFERED="1")
     env.pop("ROS_HOSTNAME", None)
-    logs = {k: open(tmp_path / f"{k}.log", "w") for k in ("master", "node", "robot")}
+    logs = {k: open(tmp_path / f"{k}.log", "w") for k in ("master", "node", peer)}
     master = subprocess.Popen(["rosmaster", "--core", "-p", str(port)], env=env, stdout=logs["master"],
                               stderr=subprocess.STDOUT)
+    return env, port, logs, master
+
+
+@pytest.mark.slow
+def test_ros_node_drives_fake_robot_to_goal(policy_path, tmp_path):
+    env, port, logs, master = _ros_session(tmp_path, "robot")
     node = None
     try:
         _wait_port(port, master)
@@ -530,16 +537,7 @@ def test_ros_run_ctrl_c_without_master(policy_path, tmp_path):
 def test_ros_node_sends_zero_on_shutdown(policy_path, tmp_path):
     """Ctrl-C while driving: the last /cmd_vel the base gets is zero (rospy closes its publishers
     before is_shutdown() turns true, so only a shutdown hook can still send it)."""
-    why = _ros_ready()
-    if why:
-        pytest.skip(why)
-    port = _free_port()
-    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_IP="127.0.0.1",
-               ROS_HOME=str(tmp_path / "ros_home"), ROS_LOG_DIR=str(tmp_path / "ros_log"), PYTHONUNBUFFERED="1")
-    env.pop("ROS_HOSTNAME", None)
-    logs = {k: open(tmp_path / f"{k}.log", "w") for k in ("master", "node", "listener")}
-    master = subprocess.Popen(["rosmaster", "--core", "-p", str(port)], env=env, stdout=logs["master"],
-                              stderr=subprocess.STDOUT)
+    env, port, logs, master = _ros_session(tmp_path, "listener")
     node = listener = None
     try:
         _wait_port(port, master)
