@@ -165,8 +165,8 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
         rows.append(row)
     md += ["## Table 5: trajectory level, from each expert file's start to its goal\n",
            "L2 = sum over policy positions of the distance to the nearest expert position (m). The "
-           "successes-only rows (not in the paper) leave out the failed episodes, whose early end makes "
-           "step_delta and L2 small. Expert (ours): the demonstrations themselves (v and |w| over their "
+           "successes-only rows (not in the paper) leave out the failed episodes: a collision ends early "
+           "(small step_delta and L2), a timeout runs 500 steps (large ones). Expert (ours): the demonstrations themselves (v and |w| over their "
            "samples, r_ep of their transitions; the paper's expert: mean v 0.59, mean |w| 0.52).\n",
            _table(header, rows), ""]
     md += ["## Figures\n"]
@@ -223,8 +223,8 @@ def write_main_report(out: Path, run: Path, demos: Path, baseline: dict, wall: f
     if t5:
         p, e = _t5(t5["policy"]), _t5(t5.get("expert") or {})
         md += ["## Table 5 (trajectory level, from each expert start to its goal in expert_hall)\n",
-               "The successes-only rows are not in the paper: they leave out the failed episodes, whose "
-               "early end makes step_delta and L2 small.\n",
+               "The successes-only rows are not in the paper: they leave out the failed episodes, which move "
+               "step_delta and L2 either way (a collision ends early, a timeout runs 500 steps).\n",
                _table(["metric", "ours", "expert (ours)", "paper (ours w/ buffer)", "paper (expert)"],
                       [[n_, _num(p.get(k), 3), _num(e.get(k), 3), _num(TABLE5["ours_w_buffer"].get(k)),
                         _num(TABLE5["expert"].get(k))] for n_, k in T5_ROWS]), ""]
