@@ -232,11 +232,14 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("train", help="train TD3/DDPG")
     s.add_argument("--config", default=None, help="YAML config (default: the run's config.yaml with --resume, else "
                    "expertnav/configs/ours_w_buffer.yaml, which reads its demos from runs/demos)")
-    s.add_argument("--out", required=True)
-    s.add_argument("--steps", type=int, default=None)
-    s.add_argument("--seed", type=int, default=None)
-    s.add_argument("--resume", action="store_true")
-    s.add_argument("--device", default=None)
+    s.add_argument("--out", required=True, metavar="RUN_DIR",
+                   help="the run folder: config.yaml, metrics.jsonl, tb/, checkpoints/ (latest.pt: the policy, "
+                        "at the end the best-validated actor; last.pt: the last one), done.json")
+    s.add_argument("--steps", type=_positive_int, default=None, help="env steps in all (overrides train.steps)")
+    s.add_argument("--seed", type=int, default=None, help="overrides train.seed")
+    s.add_argument("--resume", action="store_true",
+                   help="continue RUN_DIR from its last checkpoint, bit for bit (a larger --steps trains further)")
+    s.add_argument("--device", default=None, help="cpu (default), cuda or cuda:N (overrides agent.device)")
     s.set_defaults(fn=_train)
 
     s = sub.add_parser("evaluate", help="Tables 4-5 and Figures 4-5 for a run")

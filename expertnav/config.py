@@ -365,7 +365,8 @@ class TrainConfig:
     val_seed: int = 777000
     """Seed of the validation pairs used by ``select_best``."""
     threads: int = 1
-    """torch.set_num_threads for the learner."""
+    """torch.set_num_threads for the learner. Values above 1 change the results' bits (MKL splits the
+    products differently); ``agent.parallel_threads`` is the bit-neutral way to use a second core."""
 
     def validate(self) -> None:
         if self.warmup_policy not in ("random", "go_to_goal"):

@@ -3,9 +3,17 @@
 A run folder holds::
 
     RUN_DIR/config.yaml              the resolved configuration
-    RUN_DIR/metrics.jsonl            one record per ``log_every`` env steps (and per evaluation)
-    RUN_DIR/tb/                      TensorBoard events (Q mean / max of every update, losses, rates)
-    RUN_DIR/checkpoints/latest.pt    the policy (actor, config, coefficients) for export/evaluate
+    RUN_DIR/metrics.jsonl            one record per ``log_every`` env steps (and per evaluation);
+                                     "train" records count episodes (success, collision, timeout),
+                                     "eval" records give rates (fractions of the pairs)
+    RUN_DIR/tb/                      TensorBoard events: q/mean, q/max of every update (x: updates);
+                                     train/{success,collision,timeout}_rate, train/episode_return,
+                                     train/critic_loss, train/actor_loss, train/sigma per log window
+                                     and eval/*_rate, eval/val_success per evaluation (x: env steps)
+    RUN_DIR/checkpoints/latest.pt    the policy (actor, config, coefficients) for export/evaluate:
+                                     while training the current actor; at the end the best-validated
+                                     one (``train.select_best``; ties keep the earlier)
+    RUN_DIR/checkpoints/last.pt      the last actor, written at the end
     RUN_DIR/checkpoints/state.pt     everything needed to resume exactly (agent, optimizers,
                                      buffers, simulator, exploration schedule, RNG states)
     RUN_DIR/done.json                written when the run finished its budget
@@ -17,6 +25,7 @@ Checkpoints are atomic (temp file + rename): a kill at any moment leaves the las
 from __future__ import annotations
 
 import json
+import sys
 import time
 from collections import deque
 from pathlib import Path
@@ -73,7 +82,9 @@ class Trainer:
         self.E: Optional[ExpertBuffer] = None
         if cfg.buffer.e_batch > 0:
             if not cfg.buffer.demos:
-                raise ConfigError("buffer.e_batch > 0 needs buffer.demos (a folder of demonstrations)")
+                raise ConfigError(f"buffer.e_batch is {cfg.buffer.e_batch} but buffer.demos is not set: give the "
+                                  "folder of demonstrations that fills E, or set buffer.e_batch: 0 ('w/o buffer'); "
+                                  "recipe.yaml is the base of the method configs, not a method")
             self.E = build_expert_buffer(cfg.buffer.demos, self.reward_fn, cfg.buffer.n_step, cfg.agent.discount)
         self.nstep = NStepAccumulator(cfg.env.num_envs, cfg.buffer.n_step, cfg.agent.discount)
         self.sampler = MixedSampler(self.H, self.E, cfg.buffer.h_batch, cfg.buffer.e_batch,
@@ -142,7 +153,19 @@ class Trainer:
             for k in ("success", "collision", "timeout"):
                 self.tb.add_scalar(f"train/{k}_rate", rec[k] / n_ep, self.step)
             self.tb.add_scalar("train/episode_return", rec["episode_return"], self.step)
+        for k in ("critic_loss", "actor_loss"):  # window means, against env steps like the rates
+            if rec[k] is not None:
+                self.tb.add_scalar(f"train/{k}", rec[k], self.step)
+        self.tb.add_scalar("train/sigma", rec["sigma"], self.step)
         self.window = self._new_window()
+        if getattr(self, "_lines", False):
+            t, s0, u0 = self._line_t
+            dt = max(time.time() - t, 1e-9)
+            sr = f"{np.mean([c == 1 for c in self.recent]):.0%}" if self.recent else "-"
+            print(f"step {self.step}/{self._total}: {(self.step - s0) / dt:.0f} steps/s, "
+                  f"{(self.agent.updates - u0) / dt:.0f} updates/s, recent success {sr}, sigma {rec['sigma']:.2f}",
+                  file=sys.stderr, flush=True)
+            self._line_t = (time.time(), self.step, self.agent.updates)
 
     def _rollout(self, policy, seed: int) -> dict:
         tc = self.cfg.train
@@ -165,6 +188,8 @@ class Trainer:
         self._record(rec)
         for k in ("success", "collision", "timeout"):
             self.tb.add_scalar(f"eval/{k}_rate", rec[k], self.step)
+        if "val_success" in rec:
+            self.tb.add_scalar("eval/val_success", rec["val_success"], self.step)
         return rec
 
     def _finish_selection(self, last_eval: dict) -> dict:
@@ -277,8 +302,12 @@ class Trainer:
             self.obs, _ = self.env.reset(seed=tc.seed * 1000)
         from tqdm import tqdm
 
-        bar = tqdm(total=total, initial=self.step, unit="step", disable=not self.progress, dynamic_ncols=True,
-                   mininterval=1.0)
+        # a TTY gets a bar; a log file (CI, nohup) one plain line per log record instead of a
+        # single line of carriage returns
+        self._lines = self.progress and not sys.stderr.isatty()
+        self._total, self._line_t = -(-total // n) * n, (time.time(), self.step, self.agent.updates)
+        bar = tqdm(total=self._total, initial=self.step, unit="step", disable=not self.progress or self._lines,
+                   dynamic_ncols=True, mininterval=1.0)
         last_eval = self.last_eval
         u0, t_bar = self.agent.updates, time.time()
         try:
@@ -316,8 +345,8 @@ class Trainer:
                 bar.update(n)
                 if time.time() - t_bar > 2.0:
                     dt = time.time() - t_bar
-                    sr = np.mean([c == 1 for c in self.recent]) if self.recent else 0.0
-                    bar.set_postfix({"upd/s": f"{(self.agent.updates - u0) / dt:.0f}", "success": f"{sr:.0%}",
+                    sr = f"{np.mean([c == 1 for c in self.recent]):.0%}" if self.recent else "-"
+                    bar.set_postfix({"upd/s": f"{(self.agent.updates - u0) / dt:.0f}", "success": sr,
                                      "sigma": f"{self.sigma():.2f}"}, refresh=False)
                     u0, t_bar = self.agent.updates, time.time()
         finally:
@@ -348,11 +377,20 @@ def train(cfg: Config, out: str | Path, resume: bool = False, progress: bool = T
     unless ``train.steps`` (or ``total_steps``) now asks for more."""
     out = Path(out)
     _refuse_a_run(out, resume)  # before run_lock creates the folder
-    with run_lock(out):
-        return _train(cfg, out, resume, progress, total_steps)
+    created = not out.exists()
+    try:
+        with run_lock(out):
+            return _train(cfg, out, resume, progress, total_steps)
+    except BaseException:
+        if created and {p.name for p in out.iterdir()} <= {".lock"}:  # refused before writing anything
+            (out / ".lock").unlink(missing_ok=True)
+            out.rmdir()
+        raise
 
 
 def _refuse_a_run(out: Path, resume: bool) -> list[str]:
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"--out {out} is a file, not a run folder")
     found = run_files(out)
     if not resume and found:
         raise ConfigError(f"{out} already holds a run ({', '.join(found)}); pass --resume to continue it "
@@ -399,8 +437,19 @@ def train_command(config=None, out=None, steps=None, seed=None, resume=False, de
         config = Path(out) / "config.yaml"  # the run's own resolved config
     cfg = load_config(config or DEFAULT_CONFIG, overrides)
     summary = train(cfg, out, resume=resume)
-    ev = summary["final_eval"]
-    print(f"trained {summary['step']} env steps, {summary['updates']} updates in {summary['wall']:.0f} s; "
-          f"evaluation on {cfg.train.eval_episodes} pairs: success {ev['success']:.0%}, "
-          f"collision {ev['collision']:.0%}, timeout {ev['timeout']:.0%}")
+    print(format_summary(summary, cfg.train.eval_episodes))
     return summary
+
+
+def format_summary(summary: dict, pairs: int) -> str:
+    """The line `expertnav train` prints: the run's policy (latest.pt) is the best-validated actor,
+    which may be an earlier one than the last; both are named then."""
+    rates = lambda e: (f"success {e['success']:.0%}, collision {e['collision']:.0%}, "  # noqa: E731
+                       f"timeout {e['timeout']:.0%}")
+    ev, last = summary["final_eval"], summary.get("last_eval") or summary["final_eval"]
+    head = f"trained {summary['step']} env steps, {summary['updates']} updates in {summary['wall']:.0f} s; "
+    if ev.get("selected") and ev["step"] != last["step"]:
+        return (head + f"the policy (checkpoints/latest.pt) is the best-validated actor, from step {ev['step']} "
+                f"(validation success {ev.get('val_success', 0):.0%}; ties keep the earlier one): {rates(ev)} on "
+                f"{pairs} pairs; the last actor (checkpoints/last.pt, step {last['step']}): {rates(last)}")
+    return head + f"evaluation on {pairs} pairs: {rates(ev)}"

@@ -39,7 +39,8 @@ def test_bad_input_is_one_line_error(tmp_path, capsys):
 @pytest.mark.parametrize("argv", [["drive", "--steps", "-5"], ["reproduce", "--out", "X", "--seeds", "0"],
                                   ["reproduce", "--out", "X", "--budget", "-5"],
                                   ["reproduce", "--out", "X", "--workers", "0"],
-                                  ["evaluate", "R", "--demos", "D", "--episodes", "0"]])
+                                  ["evaluate", "R", "--demos", "D", "--episodes", "0"],
+                                  ["train", "--out", "R", "--steps", "0"]])
 def test_counts_must_be_positive(argv, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as e:

@@ -195,3 +195,52 @@ def test_nstep_fills_h_and_e_with_multi_step_transitions(tmp_path):
     # E (3 files): 4 steps inside each file, 3, 2 and 1 in its last three transitions
     assert e["horizon"].max() == 4 and (e["horizon"] < 4).sum() == 3 * 3 and (e["horizon"] == 1).sum() == 3
     assert e["done"][-1] == 1.0
+
+
+def test_tensorboard_has_the_losses_sigma_and_validation(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    out = tmp_path / "tb_run"
+    train(_cfg(tmp_path, eval_every=200), out, progress=False)
+    acc = EventAccumulator(str(out / "tb"))
+    acc.Reload()
+    tags = set(acc.Tags()["scalars"])
+    assert {"train/critic_loss", "train/actor_loss", "train/sigma", "eval/val_success"} <= tags
+    recs = [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+    want = {r["step"]: r["critic_loss"] for r in recs if r["kind"] == "train" and r["critic_loss"] is not None}
+    got = {e.step: e.value for e in acc.Scalars("train/critic_loss")}
+    assert got.keys() == want.keys() and all(abs(got[k] - want[k]) <= 1e-6 * max(1.0, abs(want[k])) for k in want)
+
+
+def test_summary_line_names_an_earlier_selected_actor():
+    from expertnav.train import format_summary
+
+    ev = {"step": 1600, "success": 0.0, "collision": 1.0, "timeout": 0.0, "val_success": 0.0, "selected": True}
+    last = {"step": 3008, "success": 0.0, "collision": 0.0, "timeout": 1.0}
+    line = format_summary({"step": 3008, "updates": 504, "wall": 44.0, "final_eval": ev, "last_eval": last}, 10)
+    assert "best-validated actor, from step 1600" in line and "last actor (checkpoints/last.pt, step 3008)" in line
+    assert "timeout 100%" in line  # the last actor's result is shown too
+    plain = format_summary({"step": 3008, "updates": 504, "wall": 44.0, "final_eval": last, "last_eval": last}, 10)
+    assert plain.endswith("evaluation on 10 pairs: success 0%, collision 0%, timeout 100%")
+
+
+def test_out_that_is_a_file_and_a_refused_start_leave_nothing(tmp_path):
+    f = tmp_path / "afile"
+    f.write_text("x")
+    with pytest.raises(NotADirectoryError, match="is a file, not a run folder"):
+        train(_cfg(tmp_path), f, progress=False)
+    cfg = load_config(None, {"buffer": {"e_batch": 2, "demos": None}})
+    with pytest.raises(ConfigError, match="buffer.demos is not set"):
+        train(cfg, tmp_path / "never", progress=False)
+    assert not (tmp_path / "never").exists()  # not an empty folder holding only .lock
+
+
+def test_progress_in_a_log_file_is_one_line_per_record(tmp_path, monkeypatch, capsys):
+    cfg = _cfg(tmp_path)
+    capsys.readouterr()  # the demo collection's own output
+    monkeypatch.setattr("sys.stderr.isatty", lambda: False, raising=False)
+    train(cfg, tmp_path / "log_run", progress=True)
+    err = capsys.readouterr().err
+    lines = [x for x in err.splitlines() if x.startswith("step ")]
+    assert "\r" not in err and len(lines) == 4  # log_every 100 over 400 steps
+    assert lines[-1].startswith("step 400/400: ") and "updates/s" in lines[-1]
