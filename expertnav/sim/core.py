@@ -4,7 +4,7 @@ Every array is batched over environments; N = 1 is the smallest batch. Per step:
 integration over dt, a ray cast of 180 beams against every obstacle (static and moved cubes),
 counter-based range noise, bagging into 20 bags, and the episode-end checks of SPEC:
 goal when delta < 0.3 m; collision when l_min < 0.3 m or the 0.25 m body overlaps an obstacle
-(the lidar is blind behind the robot); truncation at ``max_steps``. There is no auto-reset: the
+(the lidar is blind behind the robot) or its centre is inside a closed obstacle; truncation at ``max_steps``. There is no auto-reset: the
 caller resets finished environments with ``reset(mask=...)``.
 
 Backends (``SimConfig.backend``): 'numpy' steps with the vectorized reference code of this module
@@ -25,8 +25,8 @@ import numpy as np
 
 from expertnav.config import SimConfig
 from expertnav.constants import DT, ETA_DELTA, ETA_L, MAX_RANGE, N_BEAMS, OBS_DIM, ROBOT_RADIUS, V_MAX, W_MAX
-from expertnav.sim.geometry import (Primitives, mover_obstacle, mover_radius, obstacles_to_primitives,
-                                    point_segment_distance)
+from expertnav.sim.geometry import (Primitives, inside_shapes, mover_obstacle, mover_radius,
+                                    obstacles_to_primitives, point_segment_distance)
 from expertnav.sim import kernels
 from expertnav.sim.lidar import bag_scan, cast_numpy, channel_slopes
 from expertnav.sim.noise import gaussian, normal_table, seed_key
@@ -360,11 +360,13 @@ class BatchSim:
                            self._lmin, self._f_goal, self._f_coll, self._f_trunc)
 
     def body_overlap(self) -> np.ndarray:
-        """(N,) True where the 0.25 m body touches an obstacle (all around, not only the front)."""
+        """(N,) True where the 0.25 m body touches an obstacle (all around, not only the front) or
+        its centre lies inside a closed outline (a box, thick wall or polygon wider than the body)."""
         p = self.pose[:, None, :2]
         hit = np.zeros(self.num_envs, dtype=bool)
         if self.segs.shape[1]:
             hit |= point_segment_distance(p, self.segs)[:, 0, :].min(axis=1) < ROBOT_RADIUS
+            hit |= inside_shapes(p, self.segs, self.shape, self._n_shapes)[:, 0]
         if self.circles.shape[1]:
             c = self.circles
             dc = np.hypot(c[:, :, 0] - p[:, :, 0], c[:, :, 1] - p[:, :, 1]) - c[:, :, 2]

@@ -85,20 +85,22 @@ def point_segment_distance(points: np.ndarray, segs: np.ndarray) -> np.ndarray:
 
 
 def inside_shapes(points: np.ndarray, segs: np.ndarray, shape: np.ndarray, n_shapes: int) -> np.ndarray:
-    """(P,) True where a point (P, 2) lies inside any closed outline (even-odd crossing rule)."""
-    if n_shapes == 0 or points.shape[0] == 0:
-        return np.zeros(points.shape[0], dtype=bool)
+    """(..., P) True where a point (..., P, 2) lies inside any closed outline of segs (..., S, 4)
+    (even-odd crossing rule; leading dimensions broadcast, e.g. one segment set per env)."""
+    out_shape = np.broadcast_shapes(points.shape[:-1], segs.shape[:-2] + (1,))
+    if n_shapes == 0 or points.shape[-2] == 0:
+        return np.zeros(out_shape, dtype=bool)
     closed = shape >= 0
-    s, sid = segs[closed], shape[closed]
-    px, py = points[:, None, 0], points[:, None, 1]
-    x0, y0, x1, y1 = s[None, :, 0], s[None, :, 1], s[None, :, 2], s[None, :, 3]
+    s, sid = segs[..., closed, :], shape[closed]
+    px, py = points[..., :, None, 0], points[..., :, None, 1]
+    x0, y0, x1, y1 = (s[..., None, :, i] for i in range(4))
     straddle = (y0 > py) != (y1 > py)
     with np.errstate(divide="ignore", invalid="ignore"):
         xc = x0 + (py - y0) * (x1 - x0) / (y1 - y0)
-    cross = straddle & (px < xc)  # (P, S)
-    onehot = np.zeros((s.shape[0], n_shapes), dtype=np.int64)
-    onehot[np.arange(s.shape[0]), sid] = 1
-    return ((cross.astype(np.int64) @ onehot) % 2 == 1).any(axis=1)
+    cross = straddle & (px < xc)  # (..., P, S)
+    onehot = np.zeros((sid.size, n_shapes), dtype=np.int64)
+    onehot[np.arange(sid.size), sid] = 1
+    return ((cross.astype(np.int64) @ onehot) % 2 == 1).any(axis=-1)
 
 
 def clearance(points: np.ndarray, prims: Primitives) -> np.ndarray:

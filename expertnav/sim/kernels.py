@@ -173,7 +173,7 @@ def sense_step(idx, move, vw, pose, last_cmd, steps, goal, max_steps,
             ux[r] = cyaw * beam_c[r] - syaw * beam_s[r]
             uy[r] = syaw * beam_c[r] + cyaw * beam_s[r]
             sc[r] = MAX_RANGE
-        if flat:  # which closed outlines contain the robot (even-odd rule, as geometry.inside_shapes)
+        if flat or move:  # which closed outlines contain the robot (even-odd rule, as geometry.inside_shapes)
             for k in range(n_shapes):
                 inside[k] = 0
             for s in range(n_seg):
@@ -250,6 +250,10 @@ def sense_step(idx, move, vw, pose, last_cmd, steps, goal, max_steps,
                 if d < sc[r] and (flat or _visible(d, h, z0, slopes)):
                     sc[r] = d
         body = body2 < BODY2
+        if move:  # a centre inside a closed outline overlaps it, however far the outline is
+            for k in range(n_shapes):
+                if inside[k]:
+                    body = True
         for c in range(n_circ):
             fx = circles[e, c, 0] - px
             fy = circles[e, c, 1] - py

@@ -142,3 +142,33 @@ def test_state_dict_round_trip_continues_identically():
     assert np.array_equal(ra, rb)
     with pytest.raises(ValueError, match="shape"):
         BatchSim("training_arena", 2).load_state_dict(st)
+
+
+def test_centre_inside_a_closed_obstacle_is_a_collision():
+    """A body whose centre is deep inside a box, thick wall, polygon or mover box (more than 0.25 m
+    from its outline) collides, in both backends; the obstacles are lower than the 2-D lidar, so
+    only the body check can tell: collision <=> clearance (0 inside) < 0.25 m."""
+    low = 0.1
+    w = parse_world({"name": "low", "size": [12, 12], "obstacles": [
+        {"type": "box", "center": [3.0, 3.0], "size": [2.0, 2.4], "yaw": 0.3, "height": low},
+        {"type": "wall", "from": [7.0, 1.0], "to": [11.0, 2.0], "thickness": 1.2, "height": low},
+        {"type": "polygon", "height": low, "points": [[1, 6], [5, 6], [5, 11], [3.8, 11], [3.8, 7.2], [1, 7.2]]},
+        {"type": "polygon", "height": low, "points": [[7, 6], [7, 10], [11, 8]]},  # clockwise
+        {"type": "circle", "center": [9.0, 4.5], "radius": 0.9, "height": low}],
+        "movers": [{"type": "box", "size": [1.4, 1.2], "height": low, "count": 2}]})
+    rng = np.random.default_rng(2)
+    n = 600
+    poses = np.stack([rng.uniform(0, 12, n), rng.uniform(0, 12, n), rng.uniform(-np.pi, np.pi, n)], 1)
+    flags = []
+    for backend in ("numpy", "numba"):
+        sim = BatchSim(w, n, SimConfig(backend=backend, lidar_noise=0.0))
+        sim.reset(seeds=range(n))
+        sim.reset(start=poses, goal=np.full((n, 2), -50.0), place_movers=False)
+        r = sim.step(np.zeros((n, 2)))
+        assert (r.l_min == 10.0).all()  # the lidar sees none of them
+        truth = np.array([clearance(poses[k, :2], sim.primitives(k))[0] < 0.25 for k in range(n)])
+        deep = np.array([clearance(poses[k, :2], sim.primitives(k))[0] == 0.0 for k in range(n)])
+        assert deep.sum() > 50
+        np.testing.assert_array_equal(r.collision, truth)
+        flags.append(r.collision)
+    np.testing.assert_array_equal(*flags)
