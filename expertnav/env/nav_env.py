@@ -9,7 +9,8 @@
   ``max_episode_steps=500`` (or the ``max_episode_steps`` given to it): an episode ends at the
   smaller of the two, so a longer one needs both ``max_steps`` and ``max_episode_steps``.
 - **Reset options**: ``start`` (x, y, yaw) and ``goal`` (x, y), finite; any other key raises
-  ValueError, and a bad value leaves the env as it was.
+  ValueError, and a bad value leaves the env as it was. With only one of them given, the other is
+  sampled within the world's goal distance of it (SpawnError where no free place is that near).
 - **Order**: ``step()`` before the first ``reset()`` (or :meth:`NavEnv.load_state_dict`) raises
   gymnasium's ResetNeeded.
 - **Seeding**: ``reset(seed=s)`` (a non-negative int; numpy integers too) reseeds the env's own

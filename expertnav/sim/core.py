@@ -4,8 +4,9 @@ Every array is batched over environments; N = 1 is the smallest batch. Per step:
 integration over dt, a ray cast of 180 beams against every obstacle (static and moved cubes),
 counter-based range noise, bagging into 20 bags, and the episode-end checks of SPEC:
 goal when delta < 0.3 m; collision when l_min < 0.3 m or the 0.25 m body overlaps an obstacle
-(the lidar is blind behind the robot) or its centre is inside a closed obstacle; truncation at ``max_steps``. There is no auto-reset: the
-caller resets finished environments with ``reset(mask=...)``.
+(the lidar is blind behind the robot) or its centre is inside a closed obstacle; truncation at
+``max_steps``. There is no auto-reset: the caller resets finished environments with
+``reset(mask=...)``.
 
 Backends (``SimConfig.backend``): 'numpy' steps with the vectorized reference code of this module
 (:func:`unicycle`, :func:`~expertnav.sim.lidar.cast_numpy`, :func:`~expertnav.sim.noise.gaussian`,
@@ -140,6 +141,11 @@ def _outline_orientation(segs: np.ndarray, shape: np.ndarray, n_shapes: int) -> 
     return orient
 
 
+def _xy_rows(x: Optional[np.ndarray], k: int) -> np.ndarray:
+    """The (x, y) columns of fixed rows (k, >= 2) as a contiguous (k, 2) array; zeros for None."""
+    return np.zeros((k, 2)) if x is None else np.ascontiguousarray(x[:, :2], dtype=np.float64)
+
+
 class BatchSim:
     """N robots in one world. See docs/ARCHITECTURE.md for the API."""
 
@@ -260,9 +266,14 @@ class BatchSim:
         """The movers of env k as placed, as static obstacles (for demo headers and replays)."""
         return [mover_obstacle(m, *self.mover_pose[k, i]) for i, m in enumerate(self.movers)]
 
-    def _spawn(self, idx: np.ndarray, movers: bool, start_goal: bool) -> tuple[np.ndarray, np.ndarray]:
+    def _spawn(self, idx: np.ndarray, movers: bool, start_goal: bool, start: Optional[np.ndarray] = None,
+               goal: Optional[np.ndarray] = None) -> tuple[np.ndarray, np.ndarray]:
         """Place the movers of envs ``idx`` (if ``movers``) and sample their start poses and goals
-        (if ``start_goal``; returned as (K, 3), (K, 2)), each env from its own generator."""
+        (if ``start_goal``; returned as (K, 3), (K, 2)), each env from its own generator.
+
+        ``start`` (K, 3) / ``goal`` (K, 2): fixed ends. Movers keep clear of them; with one end
+        fixed only the other is sampled, within the goal distance of the fixed one (the rows
+        returned for a fixed end are not written)."""
         fixed = self._spawn_args
         if fixed is None:  # the world's spawn data: built once, read-only
             g, st, mv = spawn_grid(self.world, self.static), self.static, self._mv
@@ -275,29 +286,39 @@ class BatchSim:
         rngs = self._rngs
         for j, k in enumerate(idx.tolist()):
             rngs[k].random(out=u[j])
-        start, goal = np.empty((k_n, 3)), np.empty((k_n, 2))
+        start_out, goal_out = np.empty((k_n, 3)), np.empty((k_n, 2))
         status = np.empty(k_n, dtype=np.int64)
         dmin, dmax = float(self.goal_distance[0]), float(self.goal_distance[1])
         placed = np.ones(k_n, dtype=np.bool_) if movers else self._placed[idx]
+        ends = (start is not None, goal is not None, _xy_rows(start, k_n), _xy_rows(goal, k_n))
         state = (self.mover_pose, self.segs, self.seg_h, self.circles, self.circ_h)
         kernels.spawn(idx, u, np.full(k_n, RESET_UNIFORMS, dtype=np.int64), movers, start_goal, *fixed, dmin, dmax,
-                      placed, *state, start, goal, status)
+                      placed, *ends, *state, start_out, goal_out, status)
         if status.any():
             for j in np.flatnonzero(status == kernels.NEED_MORE):  # rare: a reset that needs more uniforms
                 buf = u[j]
+                one = (ends[0], ends[1], ends[2][j:j + 1], ends[3][j:j + 1])
                 while status[j] == kernels.NEED_MORE:
                     buf = np.concatenate([buf, rngs[idx[j]].random(buf.size)])
                     kernels.spawn(idx[j:j + 1], buf[None, :], np.array([buf.size], dtype=np.int64), movers,
-                                  start_goal, *fixed, dmin, dmax, placed[j:j + 1], *state, start[j:j + 1],
-                                  goal[j:j + 1], status[j:j + 1])
+                                  start_goal, *fixed, dmin, dmax, placed[j:j + 1], *one, *state, start_out[j:j + 1],
+                                  goal_out[j:j + 1], status[j:j + 1])
             if (status == kernels.MOVER_FAILED).any():
-                raise SpawnError(f"{self.world.source}: no free place for a mover after {kernels.MOVER_TRIES} tries")
+                raise SpawnError(f"{self.world.source}: no free place for a mover after {kernels.MOVER_TRIES} tries"
+                                 + (" clear of the fixed start/goal" if ends[0] or ends[1] else ""))
             if (status == kernels.START_GOAL_FAILED).any():
-                raise SpawnError(f"{self.world.source}: no start/goal pair {dmin}-{dmax} m apart with clearance "
-                                 f"{self.world.spawn.clearance} m")
+                raise SpawnError(self._start_goal_failure(ends[0], ends[1], dmin, dmax))
         if movers:
             self._placed[idx] = True
-        return start, goal
+        return start_out, goal_out
+
+    def _start_goal_failure(self, fix_s: bool, fix_g: bool, dmin: float, dmax: float) -> str:
+        clear = self.world.spawn.clearance
+        if fix_s or fix_g:
+            free, end = ("goal", "start") if fix_s else ("start", "goal")
+            return (f"{self.world.source}: no {free} {dmin}-{dmax} m from the fixed {end} in the spawn regions "
+                    f"with clearance {clear} m")
+        return f"{self.world.source}: no start/goal pair {dmin}-{dmax} m apart with clearance {clear} m"
 
     # ------------------------------------------------------------------ reset and step
     def reset(self, mask: Optional[np.ndarray] = None, seeds: Optional[Sequence[int]] = None,
@@ -307,7 +328,9 @@ class BatchSim:
 
         ``seeds`` reseeds those envs; ``start`` (K, 3) / ``goal`` (K, 2) fix their start pose and
         goal (default: the world's fixed ones, else sampled with clearance and goal distance); they
-        must be finite (ValueError, with nothing changed). Movers are relocated unless ``place_movers`` is False.
+        must be finite (ValueError, with nothing changed). With one of them fixed the other is
+        sampled within the goal distance of it; movers, relocated unless ``place_movers`` is False,
+        keep their radius plus the spawn clearance from a fixed start or goal.
         """
         idx = self._all if mask is None else np.flatnonzero(mask)
         # checked before anything changes, so that a bad start or goal leaves the batch as it was
@@ -318,16 +341,16 @@ class BatchSim:
         if idx.size == 0:
             return self.obs
         w = self.world
-        sample = (start is None and w.start is None) or (goal is None and w.goal is None)
+        if start is None and w.start is not None:
+            start = np.tile(np.asarray(w.start, dtype=np.float64), (idx.size, 1))
+        if goal is None and w.goal is not None:
+            goal = np.tile(np.asarray(w.goal, dtype=np.float64), (idx.size, 1))
+        sample = start is None or goal is None
         movers = bool(place_movers and self.movers)
         if movers or sample:
-            s_s, g_s = self._spawn(idx, movers, sample)
-        if start is None:
-            start = np.asarray(w.start, dtype=np.float64)[None] if w.start is not None else s_s
-        if goal is None:
-            goal = np.asarray(w.goal, dtype=np.float64)[None] if w.goal is not None else g_s
-        self.pose[idx] = start
-        self.goal[idx] = goal
+            s_s, g_s = self._spawn(idx, movers, sample, start, goal)
+        self.pose[idx] = s_s if start is None else start
+        self.goal[idx] = g_s if goal is None else goal
         self.steps[idx] = 0
         self.last_cmd[idx] = 0.0
         self._sense(idx)

@@ -21,9 +21,10 @@ Libm is called once per env for cos/sin of the yaw and of the arc; the observati
 libm's atan2 where NumPy may use its SIMD arctan2 (equal to an ulp; the float32 observations
 agree).
 
-:func:`spawn` places the movers and samples start and goal for a set of environments, each from
-its own buffer of uniforms (drawn from the env's own ``np.random.Generator``), by rejection in
-the spawn regions exactly as :mod:`expertnav.sim.spawn` describes the constraints; clearance is
+:func:`spawn` places the movers and samples start and goal (or the free one of them, around a
+fixed one) for a set of environments, each from its own buffer of uniforms (drawn from the env's
+own ``np.random.Generator``), by rejection in the spawn regions exactly as
+:mod:`expertnav.sim.spawn` describes the constraints; clearance is
 decided from a precomputed grid of static clearance (:func:`static_clearance_grid`) where the grid
 is conclusive and exactly elsewhere.
 
@@ -470,71 +471,93 @@ def _region_point(u, p, n_u, regions, cdf):
 
 
 @njit
-def _env_spawn(j, e, u, n_u, place_movers, sample_sg, regions, cdf,
-               st_segs, st_shape, st_nshapes, st_circles, grid, gx0, gy0, gh, margin,
-               m_box, m_hw, m_hh, m_R, m_rin, m_rad, m_height, m_off, m_clear, m_avoid,
-               s_clear, dmin, dmax, placed, mover_pose, segs, seg_h, circles, circ_h, start_out, goal_out, parity):
+def _near_fixed(x, y, dist, fix_s, fix_g, fixed_start, fixed_goal, j):
+    """Whether (x, y) lies within ``dist`` of env j's fixed start or fixed goal (if any)."""
+    if fix_s and math.hypot(x - fixed_start[j, 0], y - fixed_start[j, 1]) < dist:
+        return True
+    return fix_g and math.hypot(x - fixed_goal[j, 0], y - fixed_goal[j, 1]) < dist
+
+
+@njit
+def _free_ok(x, y, s_clear, e, n_check, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes, st_circles,
+             parity, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs):
+    """The clearance of a start or goal: ``s_clear`` m from the static obstacles and the movers."""
+    return s_clear <= 0.0 or (
+        _static_ok(x, y, s_clear, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes, st_circles, parity)
+        and _movers_ok(x, y, s_clear, e, n_check, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs))
+
+
+@njit
+def _place_movers(j, e, u, n_u, regions, cdf, st_segs, st_shape, st_nshapes, st_circles, grid, gx0, gy0, gh,
+                  margin, m_box, m_hw, m_hh, m_R, m_height, m_rad, m_off, m_clear, m_avoid, s_clear,
+                  fix_s, fix_g, fixed_start, fixed_goal, mover_pose, segs, seg_h, circles, circ_h, parity):
+    """Place env e's movers from ``u[0:]``: ``(status, p after the numbers used)``. A mover keeps
+    ``m_R + s_clear`` m from a fixed start or goal (decided before its yaw is drawn)."""
     p = 0
-    n_mov = m_box.shape[0]
-    if place_movers:
-        for i in range(n_mov):
-            got = False
-            for _ in range(MOVER_TRIES):
-                x, y, p = _region_point(u, p, n_u, regions, cdf)
-                if p < 0:
-                    return NEED_MORE
-                if not _static_ok(x, y, m_clear[i], grid, gx0, gy0, gh, margin,
-                                  st_segs, st_shape, st_nshapes, st_circles, parity):
-                    continue
-                ok = True
-                for q in range(i):
-                    if math.hypot(x - mover_pose[e, q, 0], y - mover_pose[e, q, 1]) < m_avoid[i]:
-                        ok = False
-                        break
-                if ok:
-                    got = True
+    for i in range(m_box.shape[0]):
+        got = False
+        for _ in range(MOVER_TRIES):
+            x, y, p = _region_point(u, p, n_u, regions, cdf)
+            if p < 0:
+                return NEED_MORE, p
+            if not _static_ok(x, y, m_clear[i], grid, gx0, gy0, gh, margin,
+                              st_segs, st_shape, st_nshapes, st_circles, parity):
+                continue
+            ok = True
+            for q in range(i):
+                if math.hypot(x - mover_pose[e, q, 0], y - mover_pose[e, q, 1]) < m_avoid[i]:
+                    ok = False
                     break
-            if not got:
-                return MOVER_FAILED
-            if p + 1 > n_u:
-                return NEED_MORE
-            yaw = -PI + TWO_PI * u[p]
-            p += 1
-            mover_pose[e, i, 0] = x
-            mover_pose[e, i, 1] = y
-            mover_pose[e, i, 2] = yaw
-            o = m_off[i]
-            if m_box[i]:  # the outline of Obstacle.polygon() for a box, same arithmetic
-                c = math.cos(yaw)
-                s = math.sin(yaw)
-                hw = m_hw[i]
-                hh = m_hh[i]
-                cxs = (x + c * -hw - s * -hh, x + c * hw - s * -hh, x + c * hw - s * hh, x + c * -hw - s * hh)
-                cys = (y + s * -hw + c * -hh, y + s * hw + c * -hh, y + s * hw + c * hh, y + s * -hw + c * hh)
-                for q in range(4):
-                    segs[e, o + q, 0] = cxs[q]
-                    segs[e, o + q, 1] = cys[q]
-                    segs[e, o + q, 2] = cxs[(q + 1) % 4]
-                    segs[e, o + q, 3] = cys[(q + 1) % 4]
-                    seg_h[e, o + q] = m_height[i]
-            else:
-                circles[e, o, 0] = x
-                circles[e, o, 1] = y
-                circles[e, o, 2] = m_rad[i]
-                circ_h[e, o] = m_height[i]
-    if not sample_sg:
-        return OK
-    n_check = n_mov if placed else 0  # movers never placed are not there
+            if ok and (fix_s or fix_g) and _near_fixed(x, y, m_R[i] + s_clear, fix_s, fix_g, fixed_start,
+                                                       fixed_goal, j):
+                ok = False
+            if ok:
+                got = True
+                break
+        if not got:
+            return MOVER_FAILED, p
+        if p + 1 > n_u:
+            return NEED_MORE, p
+        yaw = -PI + TWO_PI * u[p]
+        p += 1
+        mover_pose[e, i, 0] = x
+        mover_pose[e, i, 1] = y
+        mover_pose[e, i, 2] = yaw
+        o = m_off[i]
+        if m_box[i]:  # the outline of Obstacle.polygon() for a box, same arithmetic
+            c = math.cos(yaw)
+            s = math.sin(yaw)
+            hw = m_hw[i]
+            hh = m_hh[i]
+            cxs = (x + c * -hw - s * -hh, x + c * hw - s * -hh, x + c * hw - s * hh, x + c * -hw - s * hh)
+            cys = (y + s * -hw + c * -hh, y + s * hw + c * -hh, y + s * hw + c * hh, y + s * -hw + c * hh)
+            for q in range(4):
+                segs[e, o + q, 0] = cxs[q]
+                segs[e, o + q, 1] = cys[q]
+                segs[e, o + q, 2] = cxs[(q + 1) % 4]
+                segs[e, o + q, 3] = cys[(q + 1) % 4]
+                seg_h[e, o + q] = m_height[i]
+        else:
+            circles[e, o, 0] = x
+            circles[e, o, 1] = y
+            circles[e, o, 2] = m_rad[i]
+            circ_h[e, o] = m_height[i]
+    return OK, p
+
+
+@njit
+def _sample_pair(j, e, u, p, n_u, n_check, regions, cdf, st_segs, st_shape, st_nshapes, st_circles, grid, gx0,
+                 gy0, gh, margin, m_box, m_R, m_rin, m_rad, m_off, s_clear, dmin, dmax, mover_pose, segs,
+                 start_out, goal_out, parity):
+    """A start pose and a goal ``dmin``-``dmax`` m from it, from ``u[p:]``: the status."""
     for _ in range(SG_ROUNDS):
         found = False
         for _ in range(START_TRIES):
             sx, sy, p = _region_point(u, p, n_u, regions, cdf)
             if p < 0:
                 return NEED_MORE
-            if s_clear <= 0.0 or (
-                    _static_ok(sx, sy, s_clear, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes,
-                               st_circles, parity)
-                    and _movers_ok(sx, sy, s_clear, e, n_check, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs)):
+            if _free_ok(sx, sy, s_clear, e, n_check, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes,
+                        st_circles, parity, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs):
                 found = True
                 break
         if not found:
@@ -552,10 +575,8 @@ def _env_spawn(j, e, u, n_u, place_movers, sample_sg, regions, cdf,
             dist = math.hypot(gx - sx, gy - sy)
             if dist < dmin or dist > dmax:
                 continue
-            if s_clear <= 0.0 or (
-                    _static_ok(gx, gy, s_clear, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes,
-                               st_circles, parity)
-                    and _movers_ok(gx, gy, s_clear, e, n_check, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs)):
+            if _free_ok(gx, gy, s_clear, e, n_check, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes,
+                        st_circles, parity, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs):
                 if p + 1 > n_u:
                     return NEED_MORE
                 start_out[j, 0] = sx
@@ -568,17 +589,86 @@ def _env_spawn(j, e, u, n_u, place_movers, sample_sg, regions, cdf,
 
 
 @njit
+def _sample_free_end(j, e, u, p, n_u, n_check, start_free, ax, ay, regions, st_segs, st_shape, st_nshapes,
+                     st_circles, grid, gx0, gy0, gh, margin, m_box, m_R, m_rin, m_rad, m_off, s_clear, dmin, dmax,
+                     mover_pose, segs, start_out, goal_out, parity):
+    """The free end for the fixed one at (ax, ay), from ``u[p:]``: a point ``dmin``-``dmax`` m from
+    it (uniform distance and bearing) in the regions with clearance; a start (``start_free``, into
+    start_out[j], with a uniform yaw) or a goal (into goal_out[j]). Returns the status."""
+    for _ in range(SG_ROUNDS * GOAL_TRIES):
+        if p + 2 > n_u:
+            return NEED_MORE
+        r = dmin + (dmax - dmin) * u[p]
+        a = -PI + TWO_PI * u[p + 1]
+        p += 2
+        qx = ax + r * math.cos(a)
+        qy = ay + r * math.sin(a)
+        if not _in_regions(qx, qy, regions):
+            continue
+        dist = math.hypot(qx - ax, qy - ay)
+        if dist < dmin or dist > dmax:
+            continue
+        if not _free_ok(qx, qy, s_clear, e, n_check, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes,
+                        st_circles, parity, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs):
+            continue
+        if start_free:
+            if p + 1 > n_u:
+                return NEED_MORE
+            start_out[j, 0] = qx
+            start_out[j, 1] = qy
+            start_out[j, 2] = -PI + TWO_PI * u[p]
+        else:
+            goal_out[j, 0] = qx
+            goal_out[j, 1] = qy
+        return OK
+    return START_GOAL_FAILED
+
+
+@njit
+def _env_spawn(j, e, u, n_u, place_movers, sample_sg, regions, cdf,
+               st_segs, st_shape, st_nshapes, st_circles, grid, gx0, gy0, gh, margin,
+               m_box, m_hw, m_hh, m_R, m_rin, m_rad, m_height, m_off, m_clear, m_avoid,
+               s_clear, dmin, dmax, placed, fix_s, fix_g, fixed_start, fixed_goal,
+               mover_pose, segs, seg_h, circles, circ_h, start_out, goal_out, parity):
+    p = 0
+    if place_movers:
+        st, p = _place_movers(j, e, u, n_u, regions, cdf, st_segs, st_shape, st_nshapes, st_circles, grid, gx0,
+                              gy0, gh, margin, m_box, m_hw, m_hh, m_R, m_height, m_rad, m_off, m_clear, m_avoid,
+                              s_clear, fix_s, fix_g, fixed_start, fixed_goal, mover_pose, segs, seg_h, circles,
+                              circ_h, parity)
+        if st != OK:
+            return st
+    if not sample_sg:
+        return OK
+    n_check = m_box.shape[0] if placed else 0  # movers never placed are not there
+    if fix_s or fix_g:  # one end fixed (both fixed: nothing to sample)
+        ax = fixed_start[j, 0] if fix_s else fixed_goal[j, 0]
+        ay = fixed_start[j, 1] if fix_s else fixed_goal[j, 1]
+        return _sample_free_end(j, e, u, p, n_u, n_check, not fix_s, ax, ay, regions, st_segs, st_shape,
+                                st_nshapes, st_circles, grid, gx0, gy0, gh, margin, m_box, m_R, m_rin, m_rad, m_off,
+                                s_clear, dmin, dmax, mover_pose, segs, start_out, goal_out, parity)
+    return _sample_pair(j, e, u, p, n_u, n_check, regions, cdf, st_segs, st_shape, st_nshapes, st_circles, grid,
+                        gx0, gy0, gh, margin, m_box, m_R, m_rin, m_rad, m_off, s_clear, dmin, dmax, mover_pose, segs,
+                        start_out, goal_out, parity)
+
+
+@njit
 def spawn(idx, U, n_u, place_movers, sample_sg, regions, cdf,
           st_segs, st_shape, st_nshapes, st_circles, grid, gx0, gy0, gh, margin,
           m_box, m_hw, m_hh, m_R, m_rin, m_rad, m_height, m_off, m_clear, m_avoid,
-          s_clear, dmin, dmax, placed, mover_pose, segs, seg_h, circles, circ_h, start_out, goal_out, status):
+          s_clear, dmin, dmax, placed, fix_s, fix_g, fixed_start, fixed_goal,
+          mover_pose, segs, seg_h, circles, circ_h, start_out, goal_out, status):
     """Reset env idx[j] from its uniforms U[j, :n_u[j]]: movers (when ``place_movers``) and a
     start pose / goal (when ``sample_sg``) into start_out[j], goal_out[j]; status[j] is OK,
-    NEED_MORE (the uniforms ran out: retry with more), MOVER_FAILED or START_GOAL_FAILED."""
+    NEED_MORE (the uniforms ran out: retry with more), MOVER_FAILED or START_GOAL_FAILED.
+
+    ``fix_s`` / ``fix_g``: the start / goal of every env is fixed at fixed_start[j] /
+    fixed_goal[j] (x, y): movers keep clear of it, and with one end fixed only the other is
+    sampled, ``dmin``-``dmax`` m from it (its row of start_out / goal_out is then not written)."""
     parity = np.zeros(max(st_nshapes, 1), dtype=np.int64)
     for j in range(idx.shape[0]):
         status[j] = _env_spawn(j, idx[j], U[j], n_u[j], place_movers, sample_sg, regions, cdf,
                                st_segs, st_shape, st_nshapes, st_circles, grid, gx0, gy0, gh, margin,
                                m_box, m_hw, m_hh, m_R, m_rin, m_rad, m_height, m_off, m_clear, m_avoid,
-                               s_clear, dmin, dmax, placed[j], mover_pose, segs, seg_h, circles, circ_h,
-                               start_out, goal_out, parity)
+                               s_clear, dmin, dmax, placed[j], fix_s, fix_g, fixed_start, fixed_goal,
+                               mover_pose, segs, seg_h, circles, circ_h, start_out, goal_out, parity)

@@ -8,6 +8,12 @@ clearance ``r + 0.3`` m from the static obstacles (r: the radius of the disc cov
 uniform in ``goal_distance`` and a uniform bearing from the start and needs to lie in a region
 with the same clearance (else another goal, and after 128 goals another start).
 
+With one end fixed (``BatchSim.reset(start=...)`` without a goal, or a world with only ``start:``;
+symmetrically for a fixed goal) only the other end is drawn, at a distance uniform in
+``goal_distance`` and a uniform bearing from the fixed one, in a region and with the same
+clearance (up to 25600 candidates). With a fixed start or goal, a mover also keeps ``r`` plus
+``spawn.clearance`` between its centre and each fixed point.
+
 ``BatchSim`` resets with the compiled :func:`expertnav.sim.kernels.spawn`, which draws by those
 rules from one buffer of uniforms of the env's generator and decides clearance from the cached
 :class:`SpawnGrid` where the grid is conclusive, exactly elsewhere; the functions here are the

@@ -79,6 +79,7 @@ def test_batch_sim_refuses_non_finite_goal_before_reseeding():
 
 def test_far_goal_stays_inside_the_observation_space():
     env = NavEnv()
-    obs, _ = env.reset(seed=0, options={"goal": [500.0, 0.0]})
+    # a start too: a goal alone gets a start within the goal distance of it, and none is free 500 m away
+    obs, _ = env.reset(seed=0, options={"start": [1.0, 1.0, 0.0], "goal": [500.0, 0.0]})
     assert obs[20] > 100.0
     assert env.observation_space.contains(obs)

@@ -201,6 +201,59 @@ def test_fixed_start_goal_and_given_poses():
     assert np.array_equal(sim.mover_pose, before)
 
 
+def _in_regions(world, pts):
+    r = np.asarray(world.regions)
+    x, y = pts[:, None, 0], pts[:, None, 1]
+    return ((x >= r[:, 0]) & (x <= r[:, 2]) & (y >= r[:, 1]) & (y <= r[:, 3])).any(axis=1)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_one_fixed_end_samples_the_other_within_the_goal_distance(backend):
+    """A world's ``start:`` without a goal gets goals 1-4 m from it (MIXED's goal_distance), in the
+    regions and with the spawn clearance; ``reset(goal=...)`` without a start gets such starts."""
+    n = 48
+    only_start = parse_world({**MIXED, "start": [1.5, 1.5, 0.3]})
+    for world, kw in ((only_start, {}), (parse_world(MIXED), {"goal": [[2.0, 8.0]] * n})):
+        sim = BatchSim(world, n, SimConfig(backend=backend))
+        for rep in range(3):
+            sim.reset(seeds=range(100 * rep, 100 * rep + n), **kw)
+            fixed, free = (sim.pose[:, :2], sim.goal) if world.start else (sim.goal, sim.pose[:, :2])
+            assert np.array_equal(fixed, np.broadcast_to(world.start[:2] if world.start else [2.0, 8.0], (n, 2)))
+            d = np.hypot(*(free - fixed).T)
+            assert ((d >= 1.0) & (d <= 4.0)).all(), d
+            assert _in_regions(world, free).all()
+            c = np.array([clearance(free[k], sim.primitives(k))[0] for k in range(n)])
+            assert (c >= 0.5 - 1e-9).all()
+            assert len(np.unique(free[:, 0])) == n  # sampled per env
+        if not world.start:
+            assert ((sim.pose[:, 2] > -math.pi) & (sim.pose[:, 2] <= math.pi)).all()
+            assert np.unique(sim.pose[:, 2]).size == n
+
+
+def test_movers_keep_clear_of_a_fixed_start_and_goal():
+    """Movers keep their covering radius plus the spawn clearance from a fixed start or goal, with
+    both fixed and with one (the sampled end then has the clearance from the movers too)."""
+    n = 64
+    sim = BatchSim("training_arena", n)
+    radius = sim._mv["m_R"]
+    s, g = np.array([[6.0, 8.0, 0.0]] * n), np.array([[4.2, 4.6]] * n)
+    for kw in ({"start": s, "goal": g}, {"start": s}, {"goal": g}):
+        for rep in range(3):
+            sim.reset(seeds=range(1000 * rep, 1000 * rep + n), **kw)
+            for key, end in (("start", sim.pose[:, :2]), ("goal", sim.goal)):
+                if key in kw:
+                    d = np.hypot(*(sim.mover_pose[:, :, :2] - end[:, None, :]).transpose(2, 0, 1))
+                    assert (d >= radius[None, :] + 0.6).all(), d.min()
+                else:
+                    assert min(clearance(end[k], sim.primitives(k))[0] for k in range(n)) >= 0.6 - 1e-9
+    w = parse_world({**MIXED, "start": [1.5, 1.5, 0.3], "goal": [4.5, 3.0]})
+    sim = BatchSim(w, n)
+    sim.reset(seeds=range(n))
+    for end in (w.start[:2], w.goal):
+        d = np.hypot(*(sim.mover_pose[:, :, :2] - np.asarray(end)).transpose(2, 0, 1))
+        assert (d >= sim._mv["m_R"][None, :] + 0.5).all()
+
+
 def test_outline_orientation():
     from expertnav.sim.core import _outline_orientation
 
@@ -219,13 +272,16 @@ def test_reset_that_needs_more_uniforms(monkeypatch):
     """A reset that runs out of its first uniforms draws more and gives what a longer buffer gives."""
     from expertnav.sim import core
 
-    ref = BatchSim("training_arena", 3)
-    ref.reset(seeds=[1, 2, 3])
-    monkeypatch.setattr(core, "RESET_UNIFORMS", 5)
-    short = BatchSim("training_arena", 3)
-    short.reset(seeds=[1, 2, 3])
-    assert np.array_equal(ref.mover_pose, short.mover_pose) and np.array_equal(ref.pose, short.pose)
-    assert np.array_equal(ref.goal, short.goal) and np.array_equal(ref.obs, short.obs)
+    fixed = {"start": [[6.0, 8.0, 0.0]] * 3}  # a fixed start: the movers avoid it, the goal is drawn around it
+    for kw in ({}, fixed):
+        monkeypatch.setattr(core, "RESET_UNIFORMS", 256)
+        ref = BatchSim("training_arena", 3)
+        ref.reset(seeds=[1, 2, 3], **kw)
+        monkeypatch.setattr(core, "RESET_UNIFORMS", 5)
+        short = BatchSim("training_arena", 3)
+        short.reset(seeds=[1, 2, 3], **kw)
+        assert np.array_equal(ref.mover_pose, short.mover_pose) and np.array_equal(ref.pose, short.pose)
+        assert np.array_equal(ref.goal, short.goal) and np.array_equal(ref.obs, short.obs)
 
 
 def test_python_fallback_matches_compiled():
@@ -242,7 +298,7 @@ def test_python_fallback_matches_compiled():
     for sim, f in ((a, kernels.spawn), (b, kernels.spawn.py_func)):
         start, goal, status = np.zeros((2, 3)), np.zeros((2, 2)), np.zeros(2, dtype=np.int64)
         f(idx, u, np.array([400, 400]), True, True, *sim._spawn_args, 1.0, 4.0, np.ones(2, dtype=bool),
-          sim.mover_pose, sim.segs, sim.seg_h, sim.circles, sim.circ_h, start, goal, status)
+          False, False, np.zeros((2, 2)), np.zeros((2, 2)), sim.mover_pose, sim.segs, sim.seg_h, sim.circles, sim.circ_h, start, goal, status)
         outs.append((start, goal, status, sim.mover_pose.copy(), sim.segs.copy()))
     for x, y in zip(*outs):
         assert np.array_equal(x, y)
