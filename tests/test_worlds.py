@@ -41,3 +41,66 @@ def test_validation_errors_name_file_and_key(data, match):
 def test_unknown_world_name():
     with pytest.raises(WorldError, match="no world named"):
         load_world("atlantis")
+
+
+_BASE = {"name": "x", "size": [6, 6], "boundary": {"thickness": 0.2}}
+_BOX = {"type": "box", "center": [3, 3], "size": [2, 2]}
+
+
+@pytest.mark.parametrize("extra, match", [
+    ({"start": [30, 3, 0]}, r"start: \(30, 3\) is outside the map"),
+    ({"goal": [3, -0.5]}, r"goal: \(3, -0.5\) is outside the map"),
+    ({"obstacles": [_BOX], "start": [3, 3, 0]}, r"start: \(3, 3\) is inside an obstacle"),
+    ({"obstacles": [_BOX], "goal": [4.2, 3]}, r"goal: \(4.2, 3\) is 0.200 m from an obstacle"),
+    ({"start": [0.3, 3, 0]}, r"start: .* from an obstacle"),  # 0.2 m from the boundary wall's face
+    ({"spawn": {"regions": [[10, 10, 20, 20]]}}, r"spawn.regions\[0\]: .* not inside the map"),
+    ({"spawn": {"regions": [[0.5, 0.5, 5, 5], [1, 1, 6.5, 5]]}}, r"spawn.regions\[1\]: .* not inside the map"),
+    ({"obstacles": [{"type": "polygon", "points": [[1, 1], [1, 1], [2, 2], [1, 1]]}]},
+     r"obstacles\[0\].points: expected at least 3 distinct points, got 2"),
+    ({"obstacles": [{"type": "polygon", "points": [[1, 1], [2, 2], [3, 3]]}]}, r"obstacles\[0\].points: .*zero area"),
+    ({"obstacles": [{"type": "polygon", "points": [[1, 1], [3, 3], [3, 1], [1, 3]]}]}, r"obstacles\[0\].points: .*zero"),
+    ({"obstacles": [{**_BOX, "name": "a"}, {"type": "circle", "center": [5, 5], "radius": 0.2, "name": "a"}]},
+     r"obstacles\[1\].name: 'a' is already the name of obstacles\[0\]"),
+    ({"obstacles": [{**_BOX, "name": 3}]}, r"obstacles\[0\].name: expected a string"),
+    ({"movers": [{"type": "box", "radius": 0.3}]}, r"movers\[0\].radius: a box mover has no radius"),
+    ({"movers": [{"type": "circle", "size": [1, 1]}]}, r"movers\[0\].size: a circle mover has no size"),
+    ({"obstacles": [{**_BOX, "type": ["box"]}]}, r"obstacles\[0\].type: expected one of .* got \['box'\]"),
+    ({"movers": [{"type": ["box"]}]}, r"movers\[0\].type: expected 'box' or 'circle', got \['box'\]"),
+])
+def test_refuses_bad_worlds_in_one_line(extra, match):
+    with pytest.raises(WorldError, match=match) as e:
+        parse_world({**_BASE, **extra}, source="myworld.yaml")
+    assert str(e.value).startswith("myworld.yaml: ") and "\n" not in str(e.value)
+
+
+def test_valid_fixed_points_regions_and_polygons_still_load():
+    w = parse_world({**_BASE, "obstacles": [{**_BOX, "name": "a"}, {"type": "polygon", "name": "b",
+                                                                    "points": [[0.5, 5], [1.5, 5], [1, 5.5]]}],
+                     "movers": [{"type": "box", "size": [0.4, 0.4]}, {"type": "circle", "radius": 0.2}],
+                     "spawn": {"regions": [[0, 0, 6, 6]]}, "start": [0.5, 0.5, 0], "goal": [5.3, 3]})
+    assert w.start == (0.5, 0.5, 0.0) and len(w.obstacles) == 6
+
+
+@pytest.mark.parametrize("text, match", [
+    ("name: x\nsize: [6, 6]\nsize: [9, 9]\n", r"duplicate key 'size' at line 3"),
+    ("name: x\nsize: [6, 6]\nobstacles:\n  - {type: box, center: [2, 2], center: [4, 4], size: [1, 1]}\n",
+     r"duplicate key 'center' at line 4"),
+    ("name: x\nsize: [6, 6\n", r"not valid YAML: .* at line 3"),
+])
+def test_yaml_errors_are_one_line(tmp_path, text, match):
+    p = tmp_path / "w.yaml"
+    p.write_text(text)
+    with pytest.raises(WorldError, match=match) as e:
+        load_world(str(p))
+    assert str(e.value).startswith(f"{p}: ") and "\n" not in str(e.value)
+
+
+def test_unreadable_files_name_the_file(tmp_path):
+    binary = tmp_path / "bin.yaml"
+    binary.write_bytes(b"\xff\xfe\x00name: x\n")
+    folder = tmp_path / "x.yaml"
+    folder.mkdir()
+    for p, match in ((binary, "not UTF-8"), (folder, "cannot read")):
+        with pytest.raises(WorldError, match=match) as e:
+            load_world(str(p))
+        assert str(e.value).startswith(f"{p}: ") and "\n" not in str(e.value)

@@ -162,7 +162,7 @@ def _obstacle(d: Any, where: str) -> Obstacle:
     if not isinstance(d, dict) or "type" not in d:
         raise WorldError(f"{where}: expected a mapping with a 'type' (one of {list(SHAPES)})")
     t = d["type"]
-    if t not in _OBSTACLE_KEYS:
+    if not isinstance(t, str) or t not in _OBSTACLE_KEYS:
         raise WorldError(f"{where}.type: expected one of {list(SHAPES)}, got {t!r}")
     req, opt = _OBSTACLE_KEYS[t]
     _keys(d, req | opt | {"type", "height", "name"}, req, where)
@@ -183,14 +183,31 @@ def _obstacle(d: Any, where: str) -> Obstacle:
     pts = d["points"]
     if not isinstance(pts, list) or len(pts) < 3:
         raise WorldError(f"{where}.points: expected a list of at least 3 [x, y] points")
-    return Obstacle(type=t, height=h, points=tuple(_vec(p, 2, f"{where}.points[{i}]") for i, p in enumerate(pts)))
+    points = tuple(_vec(p, 2, f"{where}.points[{i}]") for i, p in enumerate(pts))
+    _check_polygon(points, f"{where}.points")
+    return Obstacle(type=t, height=h, points=points)
+
+
+def _check_polygon(points: tuple[tuple[float, ...], ...], where: str) -> None:
+    """Refuse an outline of fewer than 3 distinct points or of zero area (collinear points)."""
+    if len(set(points)) < 3:
+        raise WorldError(f"{where}: expected at least 3 distinct points, got {len(set(points))}")
+    xs, ys = [p[0] for p in points], [p[1] for p in points]
+    twice_area = sum(xs[i - 1] * ys[i] - xs[i] * ys[i - 1] for i in range(len(points)))
+    extent = max(max(xs) - min(xs), max(ys) - min(ys))
+    if abs(twice_area) <= 1e-9 * extent * extent:
+        raise WorldError(f"{where}: the polygon encloses zero area (collinear points, or crossings that cancel)")
 
 
 def _mover(d: Any, where: str) -> Mover:
     _keys(d, {"type", "size", "radius", "height", "count"}, {"type"}, where)
     t = d["type"]
-    if t not in ("box", "circle"):
+    if not isinstance(t, str) or t not in ("box", "circle"):
         raise WorldError(f"{where}.type: expected 'box' or 'circle', got {t!r}")
+    wrong = "radius" if t == "box" else "size"
+    if wrong in d:
+        right = "size" if t == "box" else "radius"
+        raise WorldError(f"{where}.{wrong}: a {t} mover has no {wrong}; give its {right}")
     count = d.get("count", 1)
     if isinstance(count, bool) or not isinstance(count, int) or count < 0:
         raise WorldError(f"{where}.count: expected an integer >= 0, got {count!r}")
@@ -220,6 +237,7 @@ def parse_world(data: Any, source: str = "<memory>") -> World:
     if not isinstance(obs_list, list):
         raise WorldError(f"{w}: obstacles: expected a list")
     obstacles += [_obstacle(o, f"{w}: obstacles[{i}]") for i, o in enumerate(obs_list)]
+    _check_names(obs_list, w)
     mv = data.get("movers", []) or []
     if not isinstance(mv, list):
         raise WorldError(f"{w}: movers: expected a list")
@@ -234,6 +252,9 @@ def parse_world(data: Any, source: str = "<memory>") -> World:
         for i, r in enumerate(regions):
             if r[2] <= r[0] or r[3] <= r[1]:
                 raise WorldError(f"{w}: spawn.regions[{i}]: expected xmin < xmax and ymin < ymax")
+            if r[0] < 0 or r[1] < 0 or r[2] > size[0] or r[3] > size[1]:
+                raise WorldError(f"{w}: spawn.regions[{i}]: {list(r)} is not inside the map "
+                                 f"[0, {size[0]:g}] x [0, {size[1]:g}]")
     gd = _vec(sp.get("goal_distance", [1.5, 6.0]), 2, f"{w}: spawn.goal_distance", nonneg=True)
     if gd[1] < gd[0]:
         raise WorldError(f"{w}: spawn.goal_distance: expected [min, max] with min <= max")
@@ -241,8 +262,40 @@ def parse_world(data: Any, source: str = "<memory>") -> World:
                   goal_distance=gd)
     start = _vec(data["start"], 3, f"{w}: start") if data.get("start") is not None else None
     goal = _vec(data["goal"], 2, f"{w}: goal") if data.get("goal") is not None else None
+    for key, point in (("start", start), ("goal", goal)):
+        if point is not None:
+            _check_free(point[:2], size, obstacles, f"{w}: {key}")
     return World(name=data["name"], size=size, obstacles=tuple(obstacles), movers=movers, spawn=spawn,
                  start=start, goal=goal, source=source)
+
+
+def _check_names(obs_list: list, w: str) -> None:
+    """Obstacle names are optional strings, each used once."""
+    seen: dict[str, int] = {}
+    for i, o in enumerate(obs_list):
+        if "name" not in o:
+            continue
+        name = o["name"]
+        if not isinstance(name, str):
+            raise WorldError(f"{w}: obstacles[{i}].name: expected a string, got {name!r}")
+        if name in seen:
+            raise WorldError(f"{w}: obstacles[{i}].name: {name!r} is already the name of obstacles[{seen[name]}]")
+        seen[name] = i
+
+
+def _check_free(p: tuple[float, ...], size: tuple[float, ...], obstacles: list, where: str) -> None:
+    """A fixed start or goal lies in the map, at least the robot radius from every static obstacle."""
+    from expertnav.constants import ROBOT_RADIUS
+    from expertnav.sim.geometry import clearance, obstacles_to_primitives
+
+    x, y = p
+    if not (0 <= x <= size[0] and 0 <= y <= size[1]):
+        raise WorldError(f"{where}: ({x:g}, {y:g}) is outside the map [0, {size[0]:g}] x [0, {size[1]:g}]")
+    c = float(clearance([x, y], obstacles_to_primitives(obstacles))[0])
+    if c < ROBOT_RADIUS:
+        what = "inside an obstacle" if c == 0 else f"{c:.3f} m from an obstacle"
+        raise WorldError(f"{where}: ({x:g}, {y:g}) is {what}; the robot (radius {ROBOT_RADIUS} m) needs "
+                         f"at least {ROBOT_RADIUS} m")
 
 
 def world_path(name_or_path: str | Path) -> Path:
@@ -256,14 +309,58 @@ def world_path(name_or_path: str | Path) -> Path:
     raise WorldError(f"no world named {str(name_or_path)!r}: not a file, and not one of {list_worlds()}")
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that refuses a mapping with a repeated key (SafeLoader keeps the last one)."""
+
+
+def _unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen = set()
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue  # '<<' merges may be overridden by the mapping's own keys
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            dup = key in seen
+        except TypeError:  # an unhashable key: SafeLoader reports it
+            continue
+        if dup:
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+
+
+def _yaml_message(e: yaml.YAMLError) -> str:
+    """A YAML error on one line: the problem and where it is."""
+    mark = getattr(e, "problem_mark", None)
+    problem = getattr(e, "problem", None)
+    if problem is None or mark is None:
+        return " ".join(str(e).split())
+    context = getattr(e, "context", None)
+    return f"{problem}{f' ({context})' if context else ''} at line {mark.line + 1}, column {mark.column + 1}"
+
+
+def read_world_yaml(path: Path) -> Any:
+    """The mapping of a world file; WorldError (one line, naming the file) when it cannot be read,
+    is not UTF-8, is not YAML or repeats a key."""
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as e:
+        raise WorldError(f"{path}: cannot read the world file: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise WorldError(f"{path}: not UTF-8 text (byte {e.start}: {e.reason})") from None
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)
+    except yaml.YAMLError as e:
+        raise WorldError(f"{path}: not valid YAML: {_yaml_message(e)}") from None
+
+
 def load_world(name_or_path: str | Path) -> World:
     """Load and validate a world by bundled name or path."""
     path = world_path(name_or_path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise WorldError(f"{path}: not valid YAML: {e}") from None
-    return parse_world(data, source=str(path))
+    return parse_world(read_world_yaml(path), source=str(path))
 
 
 def list_worlds() -> list[str]:
