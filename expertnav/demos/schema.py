@@ -52,7 +52,8 @@ class DemoError(ValueError):
 
 def wrap_angle(a):
     """Wrap angles (rad, any shape) to (-pi, pi]."""
-    return math.pi - np.mod(math.pi - np.asarray(a, dtype=np.float64), 2.0 * math.pi)
+    r = math.pi - np.mod(math.pi - np.asarray(a, dtype=np.float64), 2.0 * math.pi)
+    return np.where(r == -math.pi, math.pi, r)[()]  # np.mod may round up to 2 pi: -pi is pi
 
 
 # ---------------------------------------------------------------------------------------------

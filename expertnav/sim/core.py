@@ -57,7 +57,9 @@ def fixed_rows(x, k: int, width: int, name: str) -> Optional[np.ndarray]:
 
 def wrap_angle(x):
     """Wrap angles to (-pi, pi]."""
-    return np.pi - np.mod(np.pi - x, 2.0 * np.pi)
+    r = np.pi - np.mod(np.pi - x, 2.0 * np.pi)
+    # np.mod rounds a tiny negative up to 2 pi (x just above pi + 2 k pi): that -pi is pi
+    return np.where(r == -np.pi, np.pi, r)[()]
 
 
 def unicycle(pose: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float = DT) -> np.ndarray:

@@ -87,8 +87,9 @@ def _splitmix(z):
 
 @njit
 def _wrap(x):
-    """pi - mod(pi - x, 2 pi), as expertnav.sim.core.wrap_angle (Python float % is np.mod)."""
-    return PI - ((PI - x) % TWO_PI)
+    """pi - mod(pi - x, 2 pi), -pi made pi, as expertnav.sim.core.wrap_angle (Python float % is np.mod)."""
+    r = PI - ((PI - x) % TWO_PI)
+    return PI if r == -PI else r
 
 
 @njit

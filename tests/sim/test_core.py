@@ -33,6 +33,31 @@ def test_wrap_angle_range():
     np.testing.assert_allclose(np.cos(y), np.cos(x), atol=1e-9)
 
 
+def test_wrap_angle_just_above_pi_and_same_bits_elsewhere():
+    """Angles a few ulps above pi (+ 2 k pi) used to wrap to -pi; now pi, in both backends' wrap,
+    while every other angle wraps to the very bits of the former pi - mod(pi - x, 2 pi)."""
+    from expertnav.demos.schema import wrap_angle as demo_wrap
+    from expertnav.sim import kernels
+
+    @kernels.njit
+    def kernel_wrap(x):
+        out = np.empty_like(x)
+        for i in range(x.size):
+            out[i] = kernels._wrap(x[i])
+        return out
+
+    above = np.array([np.nextafter(np.pi, 4), np.pi + 4e-16, np.nextafter(-np.pi, 4) + 2 * np.pi])
+    for f in (wrap_angle, demo_wrap, kernel_wrap):
+        y = f(above)
+        assert ((y > -np.pi) & (y <= np.pi)).all(), (f, y)
+    assert wrap_angle(float(above[0])) == np.pi and kernels._wrap.py_func(float(above[0])) == np.pi
+    x = np.random.default_rng(0).uniform(-10, 10, 10**6)
+    x[:6] = [np.pi, -np.pi, 3 * np.pi, -3 * np.pi, 0.0, 10.0]
+    former = np.pi - np.mod(np.pi - x, 2.0 * np.pi)
+    for f in (wrap_angle, demo_wrap, kernel_wrap):
+        assert np.array_equal(f(x).view(np.int64), former.view(np.int64))
+
+
 def _rollout(sim, steps, rng):
     out = []
     for _ in range(steps):
