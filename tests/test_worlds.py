@@ -58,7 +58,8 @@ _BOX = {"type": "box", "center": [3, 3], "size": [2, 2]}
     ({"obstacles": [{"type": "polygon", "points": [[1, 1], [1, 1], [2, 2], [1, 1]]}]},
      r"obstacles\[0\].points: expected at least 3 distinct points, got 2"),
     ({"obstacles": [{"type": "polygon", "points": [[1, 1], [2, 2], [3, 3]]}]}, r"obstacles\[0\].points: .*zero area"),
-    ({"obstacles": [{"type": "polygon", "points": [[1, 1], [3, 3], [3, 1], [1, 3]]}]}, r"obstacles\[0\].points: .*zero"),
+    ({"obstacles": [{"type": "polygon", "points": [[1, 1], [3, 2], [2, 1.5], [5, 3]]}]},
+     r"obstacles\[0\].points: .*zero area \(its points are collinear\)"),
     ({"obstacles": [{**_BOX, "name": "a"}, {"type": "circle", "center": [5, 5], "radius": 0.2, "name": "a"}]},
      r"obstacles\[1\].name: 'a' is already the name of obstacles\[0\]"),
     ({"obstacles": [{**_BOX, "name": 3}]}, r"obstacles\[0\].name: expected a string"),
@@ -74,11 +75,12 @@ def test_refuses_bad_worlds_in_one_line(extra, match):
 
 
 def test_valid_fixed_points_regions_and_polygons_still_load():
+    bowtie = {"type": "polygon", "points": [[4, 4.5], [5, 5.5], [5, 4.5], [4, 5.5]]}  # crosses itself: area cancels
     w = parse_world({**_BASE, "obstacles": [{**_BOX, "name": "a"}, {"type": "polygon", "name": "b",
-                                                                    "points": [[0.5, 5], [1.5, 5], [1, 5.5]]}],
+                                                                    "points": [[0.5, 5], [1.5, 5], [1, 5.5]]}, bowtie],
                      "movers": [{"type": "box", "size": [0.4, 0.4]}, {"type": "circle", "radius": 0.2}],
                      "spawn": {"regions": [[0, 0, 6, 6]]}, "start": [0.5, 0.5, 0], "goal": [5.3, 3]})
-    assert w.start == (0.5, 0.5, 0.0) and len(w.obstacles) == 6
+    assert w.start == (0.5, 0.5, 0.0) and len(w.obstacles) == 7
 
 
 @pytest.mark.parametrize("text, match", [

@@ -189,14 +189,15 @@ def _obstacle(d: Any, where: str) -> Obstacle:
 
 
 def _check_polygon(points: tuple[tuple[float, ...], ...], where: str) -> None:
-    """Refuse an outline of fewer than 3 distinct points or of zero area (collinear points)."""
+    """Refuse an outline of fewer than 3 distinct points or of zero area: every point on one line.
+    (A self-crossing outline encloses area, even where its signed areas cancel.)"""
     if len(set(points)) < 3:
         raise WorldError(f"{where}: expected at least 3 distinct points, got {len(set(points))}")
-    xs, ys = [p[0] for p in points], [p[1] for p in points]
-    twice_area = sum(xs[i - 1] * ys[i] - xs[i] * ys[i - 1] for i in range(len(points)))
-    extent = max(max(xs) - min(xs), max(ys) - min(ys))
-    if abs(twice_area) <= 1e-9 * extent * extent:
-        raise WorldError(f"{where}: the polygon encloses zero area (collinear points, or crossings that cancel)")
+    x0, y0 = points[0]
+    far = max(points, key=lambda p: math.hypot(p[0] - x0, p[1] - y0))
+    dx, dy = far[0] - x0, far[1] - y0
+    if all(abs(dx * (p[1] - y0) - dy * (p[0] - x0)) <= 1e-9 * (dx * dx + dy * dy) for p in points):
+        raise WorldError(f"{where}: the polygon encloses zero area (its points are collinear)")
 
 
 def _mover(d: Any, where: str) -> Mover:
