@@ -38,7 +38,7 @@ import math
 import numpy as np
 
 from expertnav.constants import DT, ETA_DELTA, ETA_L, MAX_RANGE, N_BAGS, ROBOT_RADIUS, V_MAX, W_MAX
-from expertnav.sim.lidar import BEAM_ANGLES, BEAM_STEP
+from expertnav.sim.lidar import BEAM_ANGLES, BEAM_STEP, T_HI, T_SLACK
 from expertnav.sim.noise import TABLE_SHIFT
 
 try:
@@ -240,13 +240,13 @@ def sense_step(idx, move, vw, pose, last_cmd, steps, goal, max_steps,
                 den = ux[r] * sy - uy[r] * sx
                 if abs(den) <= 1e-12:
                     continue
-                # the reference's d = cr / den >= 0 and t = tn / den in [0, 1], deciding by signs where
-                # that is exact and dividing only where rounding could matter (tn / den may round to 1)
+                # the reference's d = cr / den >= 0 and t = tn / den in [-T_SLACK, T_HI], deciding by
+                # signs where that is exact and dividing only where t may lie outside [0, 1]
                 tn = qx * uy[r] - qy * ux[r]
                 if den > 0.0:
-                    if cr < 0.0 or tn < 0.0 or (tn > den and tn / den > 1.0):
+                    if cr < 0.0 or (tn < 0.0 and tn / den < -T_SLACK) or (tn > den and tn / den > T_HI):
                         continue
-                elif cr > 0.0 or tn > 0.0 or (tn < den and tn / den > 1.0):
+                elif cr > 0.0 or (tn > 0.0 and tn / den < -T_SLACK) or (tn < den and tn / den > T_HI):
                     continue
                 d = cr / den
                 if d < sc[r] and (flat or _visible(d, h, z0, slopes)):

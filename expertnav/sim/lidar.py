@@ -25,6 +25,10 @@ from expertnav.constants import MAX_RANGE, N_BAGS, N_BEAMS
 #: beam angles relative to the heading, rad: centres of 1-deg bins over [-90, +90] deg
 BEAM_ANGLES = np.deg2rad(-90.0 + 0.5 + np.arange(N_BEAMS))
 BEAM_STEP = math.pi / N_BEAMS
+#: slack on a segment's parameter t in [0, 1]: a beam through a vertex two edges share (which
+#: rounding may put just past the end of both) hits them
+T_SLACK = 1e-10
+T_HI = 1.0 + T_SLACK
 #: VLP-16-like elevations, rad
 VLP16_ELEVATIONS = np.deg2rad(np.linspace(-15.0, 15.0, 16))
 
@@ -78,7 +82,7 @@ def cast_numpy(pose, segs, seg_h, circles, circ_h, z0: float, slopes: np.ndarray
         den = np.where(ok, den, 1.0)
         d = (qx * sy - qy * sx) / den
         t = (qx * uy - qy * ux) / den
-        ok &= (t >= 0.0) & (t <= 1.0) & (d >= 0.0) & (d < max_range)
+        ok &= (t >= -T_SLACK) & (t <= T_HI) & (d >= 0.0) & (d < max_range)
         ok &= _visible(d, np.broadcast_to(seg_h[:, None, :], d.shape), z0, slopes)
         out = np.minimum(out, np.where(ok, d, max_range).min(axis=2))
     if circles.shape[1]:

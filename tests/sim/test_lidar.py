@@ -60,3 +60,39 @@ def test_bag_scan_min_and_nan():
     assert np.isnan(b[0]) and b[1] == scan[10:18].min()
     with pytest.raises(ValueError):
         bag_scan(np.zeros(101))
+
+
+def test_beams_through_a_shared_vertex_do_not_leak():
+    """A beam aimed exactly at a vertex two edges of a polygon share, entering the polygon there,
+    stops at the vertex: rounding may put it just past the end of both edges (t = 1 + 2e-16 on
+    one, -5e-16 on the other), which used to let it through to the far side, in both backends."""
+    from expertnav.sim.geometry import inside_shapes
+
+    arena = parse_world({"name": "polys", "size": [12, 12], "obstacles": [
+        {"type": "box", "center": [3.0, 3.0], "size": [1.2, 0.8], "yaw": 0.3},
+        {"type": "polygon", "points": [[8.2, 2.0], [10.0, 2.0], [10.0, 2.6], [8.8, 2.6], [8.8, 4.2], [8.2, 4.2]]},
+        {"type": "polygon", "points": [[2.2, 6.3], [3.8, 6.5], [2.8, 7.8]]},
+        {"type": "box", "center": [9.3, 7.0], "size": [0.8, 1.6], "yaw": -0.4},
+        {"type": "polygon", "points": [[7.0, 4.5], [8.2, 4.6], [7.6, 5.5]]}]})
+    n = 8000
+    sim = BatchSim(arena, n, SimConfig(lidar_noise=0.0))
+    st = sim.static
+    rng = np.random.default_rng(0)
+    vertex = st.segs[rng.integers(0, st.segs.shape[0], n), :2]
+    dist, bearing = rng.uniform(0.5, 8.0, n), rng.uniform(-math.pi, math.pi, n)
+    p = vertex - dist[:, None] * np.stack([np.cos(bearing), np.sin(bearing)], 1)
+    d_v = np.hypot(*(vertex - p).T)
+    u = (vertex - p) / d_v[:, None]
+    enters = (inside_shapes(vertex + 1e-7 * u, st.segs, st.shape, st.n_shapes)
+              & ~inside_shapes(p, st.segs, st.shape, st.n_shapes))
+    assert enters.sum() > 1500
+    aim = np.arctan2(u[:, 1], u[:, 0])
+    beam = rng.integers(0, 180, n)  # the kernel: any beam
+    sim.reset(seeds=range(n), start=np.column_stack([p, aim - BEAM_ANGLES[beam]]), goal=np.full((n, 2), -50.0))
+    kernel = sim.scan[np.arange(n), beam]
+    pose = np.column_stack([p, aim - BEAM_ANGLES[90]])  # the reference: beam 90, all envs at once
+    rep = lambda a: np.broadcast_to(a, (n,) + a.shape)  # noqa: E731
+    ref = cast_numpy(pose, rep(st.segs), rep(st.seg_h), np.zeros((n, 0, 3)), np.zeros((n, 0)), 0.3,
+                     channel_slopes("2d"), angles=BEAM_ANGLES[90:91])[:, 0]
+    for got in (kernel, ref):
+        assert not (enters & (got > d_v + 1e-6)).any(), np.flatnonzero(enters & (got > d_v + 1e-6))
