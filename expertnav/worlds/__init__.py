@@ -1,27 +1,29 @@
 """Worlds described in YAML, one file per scenario (IR-SIM style).
 
-A world file::
+A world file (every key and default: docs/worlds.md)::
 
     name: training_arena
+    description: free text        # optional, ignored
     size: [12.0, 12.0]            # metres; the map spans [0, W] x [0, H]
     boundary: {thickness: 0.2, height: 2.0}   # optional walls around the edge
-    obstacles:                    # static, each with a height (m, default 2.0)
+    obstacles:                    # static, each with a height (m, default 2.0) and an optional unique name
       - {type: wall, from: [x, y], to: [x, y], thickness: 0.15}
       - {type: segment, from: [x, y], to: [x, y]}
       - {type: box, center: [x, y], size: [w, h], yaw: 0.0}
       - {type: circle, center: [x, y], radius: 0.3}
-      - {type: polygon, points: [[x, y], ...]}      # convex or concave
+      - {type: polygon, points: [[x, y], ...]}      # convex or concave, not collinear
     movers:                       # relocated to random free places at every episode reset
       - {type: box, size: [0.5, 0.5], height: 0.5, count: 4}
+      - {type: circle, radius: 0.25, height: 0.5, count: 1}
     spawn:
-      regions: [[xmin, ymin, xmax, ymax], ...]      # default: the whole map
+      regions: [[xmin, ymin, xmax, ymax], ...]      # inside the map; default: the whole map
       clearance: 0.6              # min distance of start and goal to any obstacle, m
       goal_distance: [1.5, 6.0]   # start-goal distance range, m
-    start: [x, y, yaw]            # optional fixed start (scenarios)
-    goal: [x, y]                  # optional fixed goal (scenarios)
+    start: [x, y, yaw]            # optional fixed start (scenarios), >= 0.25 m from obstacles
+    goal: [x, y]                  # optional fixed goal (scenarios), >= 0.25 m from obstacles
 
-``load_world(name_or_path)`` validates the file and raises :class:`WorldError` naming the file,
-the key and what was expected.
+``load_world(name_or_path)`` validates the file and raises :class:`WorldError`, one line naming
+the file, the key and what was expected.
 """
 
 from __future__ import annotations
