@@ -298,7 +298,8 @@ def test_python_fallback_matches_compiled():
     for sim, f in ((a, kernels.spawn), (b, kernels.spawn.py_func)):
         start, goal, status = np.zeros((2, 3)), np.zeros((2, 2)), np.zeros(2, dtype=np.int64)
         f(idx, u, np.array([400, 400]), True, True, *sim._spawn_args, 1.0, 4.0, np.ones(2, dtype=bool),
-          False, False, np.zeros((2, 2)), np.zeros((2, 2)), sim.mover_pose, sim.segs, sim.seg_h, sim.circles, sim.circ_h, start, goal, status)
+          False, False, np.zeros((2, 2)), np.zeros((2, 2)), sim.mover_pose, sim.segs, sim.seg_h, sim.circles,
+          sim.circ_h, start, goal, status)
         outs.append((start, goal, status, sim.mover_pose.copy(), sim.segs.copy()))
     for x, y in zip(*outs):
         assert np.array_equal(x, y)
