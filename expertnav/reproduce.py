@@ -226,12 +226,27 @@ def _end_with_parent() -> None:
 
 
 # ------------------------------------------------------------------ the command
+BACKENDS = ("local", "ray")
+
+
+def _check_backend(backend: str) -> None:
+    """Refuse an unknown backend, or Ray where it is not installed, before any work."""
+    import importlib.util
+
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    if backend == "ray" and importlib.util.find_spec("ray") is None:
+        raise ValueError("--backend ray needs Ray, which is not installed: pip install 'expertnav[cluster]' "
+                         "(or pip install 'ray>=2.9'), or use --backend local")
+
+
 def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, backend: str = "local",
               quick: bool = False, ray_address: Optional[str] = None, ddpg: bool = False,
               methods: Optional[list[str]] = None, workers: Optional[int] = None, peer: bool = False) -> Path:
     """Collect/fit, train every method x seed, evaluate, and write DIR/report.md."""
     from expertnav.report import write_report
 
+    _check_backend(backend)
     out = Path(out)
     eval_episodes = QUICK["eval_episodes"] if quick else 100
     if quick:
@@ -252,7 +267,7 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
     if todo:
         if backend == "ray":
             _run_ray(todo, demos, ray_address)
-        elif backend == "local":
+        else:
             n = workers or max(1, min(len(todo), os.cpu_count() or 1))
             if n == 1:
                 for c, r in todo:
@@ -262,8 +277,6 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
                     futs = [pool.submit(run_one, c, str(r), str(demos)) for c, r in todo]
                     for f in futs:
                         f.result()
-        else:
-            raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
     _baselines(out, demos, budget or method_config("ours_w_buffer", demos, None, 0, eval_episodes).train.steps,
                eval_episodes, peer)
     report = write_report(out, names, seeds, demos)
