@@ -247,7 +247,7 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
     from expertnav.report import write_report
 
     _check_backend(backend)
-    out = Path(out)
+    out = Path(out).absolute()  # the runs' configs name the demos; a Ray worker's cwd is not ours
     eval_episodes = QUICK["eval_episodes"] if quick else 100
     if quick:
         budget = budget or QUICK["budget"]

@@ -28,3 +28,34 @@ def test_ray_not_installed_is_refused_before_the_demos_are_collected(tmp_path, m
     with pytest.raises(ValueError, match="backend must be 'local' or 'ray'"):
         rp.reproduce(tmp_path / "cmp", quick=True, backend="dask", methods=["hc_wo_obs"])
     assert not (tmp_path / "cmp" / "demos").exists()
+
+
+class _Reached(Exception):
+    pass
+
+
+def _copy_demos(demos, out):
+    (out / "demos").mkdir(parents=True)
+    for f in demos.iterdir():
+        (out / "demos" / f.name).write_bytes(f.read_bytes())
+
+
+def test_a_relative_out_reaches_the_backend_as_absolute_paths(tmp_path, demos, monkeypatch, tiny):
+    """Workers of a `ray start` cluster run in the raylet's cwd: relative paths would not be found
+    there (and the task would take them for a node without shared storage)."""
+    pytest.importorskip("ray")
+    seen = {}
+
+    def backend(jobs, demos_dir, *args, **kwargs):
+        seen.update(jobs=jobs, demos=demos_dir)
+        raise _Reached
+
+    monkeypatch.setattr(rp, "_run_ray", backend)
+    monkeypatch.chdir(tmp_path)
+    _copy_demos(demos, tmp_path / "rel")
+    with pytest.raises(_Reached):
+        rp.reproduce("rel", quick=True, backend="ray", methods=["ours_w_buffer"])
+    (cfg, run), = seen["jobs"]
+    assert seen["demos"] == tmp_path / "rel" / "demos" and run == tmp_path / "rel" / "runs" / "ours_w_buffer" / "seed_0"
+    assert cfg["buffer"]["demos"] == str(tmp_path / "rel" / "demos")
+    assert cfg["reward"]["coefficients"] == str(tmp_path / "rel" / "demos" / "coefficients.yaml")
