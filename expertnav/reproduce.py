@@ -162,14 +162,23 @@ def _ray_task(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes) ->
     return summary, data
 
 
-def _run_ray(jobs: list[tuple[dict, Path]], demos: Path, address: Optional[str]) -> list[dict]:
+def _ray_connect(address: Optional[str], cpus: int) -> None:
+    """Connect to the cluster at ``address``; without one, start a private instance of ``cpus`` CPUs
+    bound to loopback (``address="local"``: not the cluster that ``RAY_ADDRESS`` or a running
+    ``ray start`` names, which plain ``ray.init()`` would join, refusing ``num_cpus``)."""
     import ray
 
     if address:
         ray.init(address=address, ignore_reinit_error=True)
-    else:  # a local instance bound to loopback
-        ray.init(num_cpus=os.cpu_count(), include_dashboard=False, ignore_reinit_error=True,
+    else:
+        ray.init(address="local", num_cpus=cpus, include_dashboard=False, ignore_reinit_error=True,
                  _node_ip_address="127.0.0.1")
+
+
+def _run_ray(jobs: list[tuple[dict, Path]], demos: Path, address: Optional[str]) -> list[dict]:
+    import ray
+
+    _ray_connect(address, os.cpu_count() or 1)
     try:
         task = ray.remote(num_cpus=1)(_ray_task)
         demos_ref = ray.put(_pack(demos))

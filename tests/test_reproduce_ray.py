@@ -59,3 +59,23 @@ def test_a_relative_out_reaches_the_backend_as_absolute_paths(tmp_path, demos, m
     assert seen["demos"] == tmp_path / "rel" / "demos" and run == tmp_path / "rel" / "runs" / "ours_w_buffer" / "seed_0"
     assert cfg["buffer"]["demos"] == str(tmp_path / "rel" / "demos")
     assert cfg["reward"]["coefficients"] == str(tmp_path / "rel" / "demos" / "coefficients.yaml")
+
+
+def _closed_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_private_instance_despite_ray_address(tmp_path, demos, monkeypatch, tiny):
+    """Without --ray-address the sweep starts its own instance, even where RAY_ADDRESS (or a
+    running `ray start`) names a cluster that plain ray.init() would join."""
+    pytest.importorskip("ray")
+    monkeypatch.setenv("RAY_ADDRESS", f"127.0.0.1:{_closed_port()}")
+    monkeypatch.setenv("RAY_ENABLE_UV_RUN_RUNTIME_ENV", "0")
+    out = tmp_path / "cmp"
+    _copy_demos(demos, out)
+    rp.reproduce(out, seeds=1, quick=True, backend="ray", methods=["hc_wo_obs"])
+    assert rp.evaluated(out / "runs" / "hc_wo_obs" / "seed_0")
