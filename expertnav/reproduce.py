@@ -162,6 +162,24 @@ def _ray_task(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes) ->
     return summary, data
 
 
+def _check_reachable(address: Optional[str], timeout: float = 10.0) -> None:
+    """Refuse a ``HOST:PORT`` (or ``ray://HOST:PORT``) where nothing answers, which ``ray.init``
+    would retry every 30 s without end; no address, ``auto`` and ``local`` are Ray's to resolve."""
+    import socket
+
+    if not address or address in ("auto", "local"):
+        return
+    host, _, port = address.split("://", 1)[-1].rpartition(":")
+    if not host or not port.isdigit():
+        return  # not HOST:PORT: Ray's own error says what it expects
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as e:
+        raise ConnectionError(f"no Ray cluster answers at --ray-address {address} "
+                              f"({e.strerror or type(e).__name__}); start one there with `ray start --head`, "
+                              f"or leave --ray-address out for a local one") from None
+
+
 def _ray_connect(address: Optional[str], cpus: int) -> None:
     """Connect to the cluster at ``address``; without one, start a private instance of ``cpus`` CPUs
     bound to loopback (``address="local"``: not the cluster that ``RAY_ADDRESS`` or a running
@@ -256,6 +274,8 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
     from expertnav.report import write_report
 
     _check_backend(backend)
+    if backend == "ray":
+        _check_reachable(ray_address)
     out = Path(out).absolute()  # the runs' configs name the demos; a Ray worker's cwd is not ours
     eval_episodes = QUICK["eval_episodes"] if quick else 100
     if quick:

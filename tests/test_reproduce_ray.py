@@ -69,6 +69,21 @@ def _closed_port() -> int:
         return s.getsockname()[1]
 
 
+def test_an_address_where_nothing_answers_is_refused_before_ray_init(tmp_path, monkeypatch, tiny):
+    ray = pytest.importorskip("ray")
+
+    def init(*args, **kwargs):
+        raise _Reached("ray.init would retry every 30 s")
+
+    monkeypatch.setattr(ray, "init", init)
+    with pytest.raises(ConnectionError, match=r"no Ray cluster answers at --ray-address 127\.0\.0\.1:\d+ \("):
+        rp.reproduce(tmp_path / "cmp", quick=True, backend="ray", ray_address=f"127.0.0.1:{_closed_port()}",
+                     methods=["hc_wo_obs"])
+    assert not (tmp_path / "cmp" / "demos").exists()  # refused before any work
+    for address in (None, "auto", "local", "headnode"):  # Ray's to resolve (or refuse)
+        rp._check_reachable(address)
+
+
 def test_a_private_instance_despite_ray_address(tmp_path, demos, monkeypatch, tiny):
     """Without --ray-address the sweep starts its own instance, even where RAY_ADDRESS (or a
     running `ray start`) names a cluster that plain ray.init() would join."""
