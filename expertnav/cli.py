@@ -265,10 +265,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seeds", type=_positive_int, default=3)
     s.add_argument("--budget", type=_positive_int, default=None, help="env steps per run")
     s.add_argument("--backend", default="local", choices=["local", "ray"])
-    s.add_argument("--ray-address", default=None)
+    s.add_argument("--ray-address", default=None,
+                   help="a running cluster's HOST:PORT or 'auto' (default: a private local Ray instance)")
     s.add_argument("--ddpg", action="store_true", help="also the DDPG variants")
     s.add_argument("--peer", action="store_true", help="also Stable-Baselines3's TD3 on hc_obs (a benchmark)")
-    s.add_argument("--workers", type=_positive_int, default=None, help="local processes (default: one per core)")
+    s.add_argument("--workers", type=_positive_int, default=None,
+                   help="runs at once, local processes or Ray tasks (default: one per core)")
     s.add_argument("--quick", action="store_true")
     s.set_defaults(fn=_reproduce)
 

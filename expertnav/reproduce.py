@@ -12,7 +12,6 @@ keys, rather than reported; a run whose evaluation was cut short is evaluated ag
 from __future__ import annotations
 
 import io
-import os
 import shutil
 import tarfile
 import tempfile
@@ -20,6 +19,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Optional
 
+from expertnav.agents.threads import cores
 from expertnav.config import Config, from_dict, load_config, to_dict
 from expertnav.paper import DDPG_METHODS, METHODS
 
@@ -101,8 +101,11 @@ def _check_same_run(run: Path, cfg: Config) -> None:
                           f"--steps N`)")
 
 
-def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False) -> dict:
-    """Train (or resume, or skip when done) one run, then evaluate it. Safe in a subprocess."""
+def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False,
+            max_threads: Optional[int] = None) -> dict:
+    """Train (or resume, or skip when done) one run, then evaluate it. Safe in a subprocess.
+    ``max_threads``: the CPUs the run was given, a cap on ``agent.parallel_threads`` (the results
+    and the stored config stay as they are; concurrent runs on more threads than cores run ~10x slower)."""
     import json
 
     from expertnav.evaluate import evaluate_run
@@ -114,7 +117,8 @@ def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False) ->
         _check_same_run(run, cfg)
         summary = json.loads((run / "done.json").read_text())
     else:
-        summary = train(cfg, run, resume=(run / "checkpoints" / "state.pt").exists(), progress=progress)
+        summary = train(cfg, run, resume=(run / "checkpoints" / "state.pt").exists(), progress=progress,
+                        max_threads=max_threads)
     if not evaluated(run):
         # every method's r_ep uses the same (fitted) coefficients, so the columns compare; the file
         # itself is passed so that table5.json names it as their source
@@ -139,8 +143,9 @@ def _unpack(data: bytes, folder: Path) -> None:
         tar.extractall(folder, filter="data")
 
 
-def _ray_task(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes) -> tuple[dict, bytes]:
-    """Runs on a Ray worker. Where the driver's folders are not visible (another node), it
+def _ray_task(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes, cpus: int = 1) -> tuple[dict, bytes]:
+    """Runs on a Ray worker, on the ``cpus`` CPUs the task was given. Where the driver's folders
+    are not visible (another node), it
     unpacks the demonstrations and trains in a scratch folder; it returns the run folder
     (without the bulky resume state) so the driver gathers every result into DIR."""
     cfg_dict = dict(cfg_dict)
@@ -155,7 +160,7 @@ def _ray_task(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes) ->
         if cfg_dict["reward"].get("coefficients"):
             cfg_dict["reward"]["coefficients"] = str(demos / "coefficients.yaml")
         cfg_dict["buffer"] = {**cfg_dict["buffer"], "demos": str(demos) if cfg_dict["buffer"].get("demos") else None}
-    summary = run_one(cfg_dict, str(run), str(demos))
+    summary = run_one(cfg_dict, str(run), str(demos), max_threads=cpus)
     data = _pack(run, skip=("state.pt",))
     if scratch is not None:
         shutil.rmtree(scratch, ignore_errors=True)
@@ -193,16 +198,30 @@ def _ray_connect(address: Optional[str], cpus: int) -> None:
                  _node_ip_address="127.0.0.1")
 
 
-def _run_ray(jobs: list[tuple[dict, Path]], demos: Path, address: Optional[str]) -> list[dict]:
+def _share(jobs: int, workers: Optional[int]) -> tuple[int, int]:
+    """(runs at once, CPUs each) on this machine: ``workers`` runs (default one per core, at most one
+    per job) sharing the cores this process may use (its affinity, not the machine's count)."""
+    n = workers or max(1, min(jobs, cores()))
+    return n, max(1, cores() // n)
+
+
+def _run_ray(jobs: list[tuple[dict, Path]], demos: Path, address: Optional[str],
+             workers: Optional[int] = None) -> list[dict]:
+    """Run ``jobs`` as Ray tasks, at most ``workers`` at once: on a private instance each task gets
+    its share of this machine's cores (see :func:`_share`), on a cluster one CPU."""
     import ray
 
-    _ray_connect(address, os.cpu_count() or 1)
+    n, cpus = (workers or len(jobs), 1) if address else _share(len(jobs), workers)
+    _ray_connect(address, n * cpus)
     try:
-        task = ray.remote(num_cpus=1)(_ray_task)
+        task = ray.remote(num_cpus=cpus)(_ray_task)
         demos_ref = ray.put(_pack(demos))
-        pending = {task.remote(cfg, str(run), str(demos), demos_ref): run for cfg, run in jobs}
+        queue, pending = list(jobs), {}
         out, failed = [], []
-        while pending:  # gather each run as it ends: a failed or interrupted sweep keeps the finished ones
+        while queue or pending:  # gather each run as it ends: a failed or interrupted sweep keeps the finished ones
+            while queue and len(pending) < n:
+                cfg, run = queue.pop(0)
+                pending[task.remote(cfg, str(run), str(demos), demos_ref, cpus)] = run
             (ref,), _ = ray.wait(list(pending), num_returns=1)
             run = pending.pop(ref)
             try:
@@ -295,15 +314,15 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
     print(f"reproduce: {len(jobs)} runs ({len(jobs) - len(todo)} already finished), backend {backend}")
     if todo:
         if backend == "ray":
-            _run_ray(todo, demos, ray_address)
+            _run_ray(todo, demos, ray_address, workers)
         else:
-            n = workers or max(1, min(len(todo), os.cpu_count() or 1))
+            n, cpus = _share(len(todo), workers)
             if n == 1:
                 for c, r in todo:
-                    run_one(c, str(r), str(demos), progress=True)
+                    run_one(c, str(r), str(demos), progress=True, max_threads=cpus)
             else:
                 with ProcessPoolExecutor(max_workers=n, initializer=_end_with_parent) as pool:
-                    futs = [pool.submit(run_one, c, str(r), str(demos)) for c, r in todo]
+                    futs = [pool.submit(run_one, c, str(r), str(demos), max_threads=cpus) for c, r in todo]
                     for f in futs:
                         f.result()
     _baselines(out, demos, budget or method_config("ours_w_buffer", demos, None, 0, eval_episodes).train.steps,

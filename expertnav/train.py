@@ -24,6 +24,7 @@ Checkpoints are atomic (temp file + rename): a kill at any moment leaves the las
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -38,7 +39,7 @@ import yaml
 from expertnav.agents import make_agent
 from expertnav.buffers import ExpertBuffer, MixedSampler, ReplayBuffer
 from expertnav.checkpoint import atomic_torch_save, save_policy_checkpoint, torch_load
-from expertnav.config import Config, ConfigError, load_config, to_dict
+from expertnav.config import AgentConfig, Config, ConfigError, load_config, to_dict
 from expertnav.controllers import go_to_goal
 from expertnav.env import NavVectorEnv
 from expertnav.env.vector import real_next_obs
@@ -62,10 +63,19 @@ def build_expert_buffer(demos_dir: str | Path, reward_fn, n_step: int = 1, gamma
     return ExpertBuffer.from_arrays(t["obs"], t["act"], t["rew"], t["next_obs"], t["done"], t.get("horizon"))
 
 
-class Trainer:
-    """Owns one run: env, agent, buffers, schedules, logging and checkpoints."""
+def capped_threads(agent: AgentConfig, max_threads: Optional[int]) -> AgentConfig:
+    """``agent`` with ``parallel_threads`` at most ``max_threads`` (the CPUs a run was given; None:
+    no cap). The count does not change the results, so a run's stored config keeps the one asked for."""
+    if max_threads is None or agent.parallel_threads <= max_threads:
+        return agent
+    return dataclasses.replace(agent, parallel_threads=max(1, int(max_threads)))
 
-    def __init__(self, cfg: Config, out: str | Path, progress: bool = True):
+
+class Trainer:
+    """Owns one run: env, agent, buffers, schedules, logging and checkpoints. ``max_threads`` caps
+    ``agent.parallel_threads`` for this process only (see :func:`capped_threads`)."""
+
+    def __init__(self, cfg: Config, out: str | Path, progress: bool = True, max_threads: Optional[int] = None):
         self.cfg = cfg
         self.out = Path(out)
         self.progress = progress
@@ -77,7 +87,7 @@ class Trainer:
         self.env = NavVectorEnv(cfg.env.num_envs, cfg.env.world, reward_fn=self.reward_fn, sim_config=cfg.env.sim,
                                 goal_distance=cfg.env.goal_distance)
         self.final_goal_distance = tuple(self.env.sim.goal_distance)
-        self.agent = make_agent(cfg.agent, seed=tc.seed)
+        self.agent = make_agent(capped_threads(cfg.agent, max_threads), seed=tc.seed)
         self.H = ReplayBuffer(cfg.buffer.capacity)
         self.E: Optional[ExpertBuffer] = None
         if cfg.buffer.e_batch > 0:
@@ -367,20 +377,22 @@ class Trainer:
 
 
 def train(cfg: Config, out: str | Path, resume: bool = False, progress: bool = True,
-          total_steps: Optional[int] = None) -> dict:
+          total_steps: Optional[int] = None, max_threads: Optional[int] = None) -> dict:
     """Train one run into ``out``; with ``resume`` continue from its last checkpoint.
 
     Never overwrites a run: without ``resume``, a folder that holds one is refused. With it, a
     folder holding a finished run's policy but not its resume state (``checkpoints/state.pt``) is
     refused too, a run killed before its first checkpoint starts again from step 0 (its logs are
     replaced: the same config and seed write them again), and a finished run is returned as it is
-    unless ``train.steps`` (or ``total_steps``) now asks for more."""
+    unless ``train.steps`` (or ``total_steps``) now asks for more. ``max_threads``: the CPUs this run
+    may use, a cap on ``agent.parallel_threads`` that leaves the results and the stored config as they are
+    (`reproduce` gives each of its concurrent runs its share of the cores)."""
     out = Path(out)
     _refuse_a_run(out, resume)  # before run_lock creates the folder
     created = not out.exists()
     try:
         with run_lock(out):
-            return _train(cfg, out, resume, progress, total_steps)
+            return _train(cfg, out, resume, progress, total_steps, max_threads)
     except BaseException:
         if created and {p.name for p in out.iterdir()} <= {".lock"}:  # refused before writing anything
             (out / ".lock").unlink(missing_ok=True)
@@ -398,9 +410,10 @@ def _refuse_a_run(out: Path, resume: bool) -> list[str]:
     return found
 
 
-def _train(cfg: Config, out: Path, resume: bool, progress: bool, total_steps: Optional[int]) -> dict:
+def _train(cfg: Config, out: Path, resume: bool, progress: bool, total_steps: Optional[int],
+           max_threads: Optional[int] = None) -> dict:
     found = _refuse_a_run(out, resume)  # again under the lock: another process may have started one
-    t = Trainer(cfg, out, progress=progress)
+    t = Trainer(cfg, out, progress=progress, max_threads=max_threads)
     total = int(total_steps if total_steps is not None else cfg.train.steps)
     if resume and not t.load():
         if set(found) & {"checkpoints/latest.pt", "done.json"}:

@@ -84,6 +84,26 @@ def test_an_address_where_nothing_answers_is_refused_before_ray_init(tmp_path, m
         rp._check_reachable(address)
 
 
+def test_concurrent_runs_share_the_cores_this_process_may_use(monkeypatch):
+    """Each run's agent.parallel_threads is capped to its share: two runs of 2 threads each on two
+    cores ran ~10x slower than on one thread each, with the same results."""
+    monkeypatch.setattr(rp, "cores", lambda: 4)  # os.sched_getaffinity, not os.cpu_count
+    assert rp._share(jobs=1, workers=None) == (1, 4)
+    assert rp._share(jobs=2, workers=None) == (2, 2)
+    assert rp._share(jobs=9, workers=None) == (4, 1)
+    assert rp._share(jobs=9, workers=3) == (3, 1)
+    assert rp._share(jobs=9, workers=6) == (6, 1)
+
+
+def test_max_threads_caps_the_agent_and_not_the_stored_config(tmp_path, demos):
+    from expertnav.train import Trainer
+
+    cfg = rp.method_config("hc_wo_obs", demos, 300, 0, 3, quick=True)
+    assert cfg.agent.parallel_threads == 2
+    t = Trainer(cfg, tmp_path / "run", progress=False, max_threads=1)
+    assert t.agent.threads == 1 and t.agent.actor_blocks == 1 and t.cfg.agent.parallel_threads == 2
+
+
 def test_a_private_instance_despite_ray_address(tmp_path, demos, monkeypatch, tiny):
     """Without --ray-address the sweep starts its own instance, even where RAY_ADDRESS (or a
     running `ray start`) names a cluster that plain ray.init() would join."""
