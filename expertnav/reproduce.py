@@ -143,28 +143,33 @@ def _unpack(data: bytes, folder: Path) -> None:
         tar.extractall(folder, filter="data")
 
 
-def _ray_task(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes, cpus: int = 1) -> tuple[dict, bytes]:
+def _ray_task(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes,
+              cpus: int = 1) -> tuple[dict, Optional[bytes]]:
     """Runs on a Ray worker, on the ``cpus`` CPUs the task was given. Where the driver's folders
-    are not visible (another node), it
-    unpacks the demonstrations and trains in a scratch folder; it returns the run folder
-    (without the bulky resume state) so the driver gathers every result into DIR."""
-    cfg_dict = dict(cfg_dict)
-    run, demos = Path(run_dir), Path(demos_dir)
-    scratch = None
-    if not demos.exists():
-        scratch = Path(tempfile.mkdtemp(prefix="expertnav_"))
-        demos = scratch / "demos"
-        _unpack(demos_tar, demos)
-        run = scratch / "run"
-        cfg_dict["reward"] = {**cfg_dict["reward"]}
-        if cfg_dict["reward"].get("coefficients"):
-            cfg_dict["reward"]["coefficients"] = str(demos / "coefficients.yaml")
-        cfg_dict["buffer"] = {**cfg_dict["buffer"], "demos": str(demos) if cfg_dict["buffer"].get("demos") else None}
-    summary = run_one(cfg_dict, str(run), str(demos), max_threads=cpus)
-    data = _pack(run, skip=("state.pt",))
-    if scratch is not None:
+    are visible (a shared file system) it trains in place and returns no folder; elsewhere (another
+    node) it trains in a scratch folder, removed however the task ends, and returns the run folder
+    (without the bulky resume state) so that the driver gathers every result into DIR."""
+    if Path(demos_dir).exists():
+        return run_one(cfg_dict, run_dir, demos_dir, max_threads=cpus), None
+    scratch = Path(tempfile.mkdtemp(prefix="expertnav_"))
+    try:
+        return _run_in_scratch(cfg_dict, run_dir, demos_dir, demos_tar, cpus, scratch)
+    finally:
         shutil.rmtree(scratch, ignore_errors=True)
-    return summary, data
+
+
+def _run_in_scratch(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes, cpus: int,
+                    scratch: Path) -> tuple[dict, bytes]:
+    """Train and evaluate in ``scratch``; the packed run folder."""
+    demos, run = scratch / "demos", scratch / "run"
+    _unpack(demos_tar, demos)
+    cfg_dict = {**cfg_dict, "reward": {**cfg_dict["reward"]}, "buffer": {**cfg_dict["buffer"]}}
+    if cfg_dict["reward"].get("coefficients"):
+        cfg_dict["reward"]["coefficients"] = str(demos / "coefficients.yaml")
+    if cfg_dict["buffer"].get("demos"):
+        cfg_dict["buffer"]["demos"] = str(demos)
+    summary = run_one(cfg_dict, str(run), str(demos), max_threads=cpus)
+    return summary, _pack(run, skip=("state.pt",))
 
 
 def _check_reachable(address: Optional[str], timeout: float = 10.0) -> None:
@@ -229,7 +234,8 @@ def _run_ray(jobs: list[tuple[dict, Path]], demos: Path, address: Optional[str],
             except Exception as e:  # ray.exceptions.RayTaskError and the like
                 failed.append(f"{run}: {str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__}")
                 continue
-            _unpack(data, run)
+            if data is not None:  # trained elsewhere; in place, the run is there already
+                _unpack(data, run)
             out.append(summary)
         if failed:
             raise RuntimeError(f"{len(failed)} of {len(jobs)} Ray runs failed (the others are gathered; re-run to "

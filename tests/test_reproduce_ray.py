@@ -104,6 +104,38 @@ def test_max_threads_caps_the_agent_and_not_the_stored_config(tmp_path, demos):
     assert t.agent.threads == 1 and t.agent.actor_blocks == 1 and t.cfg.agent.parallel_threads == 2
 
 
+def test_the_task_trains_in_place_where_it_sees_the_folders_and_leaves_no_scratch(tmp_path, demos, monkeypatch):
+    import tempfile
+    from pathlib import Path
+
+    from expertnav.config import to_dict
+
+    calls = []
+
+    def run_one(cfg, run_dir, demos_dir, progress=False, max_threads=None):
+        calls.append((run_dir, demos_dir, max_threads))
+        if cfg["env"]["world"] == "no_such_world":
+            raise FileNotFoundError("no_such_world")
+        Path(run_dir).mkdir(parents=True)
+        (Path(run_dir) / "done.json").write_text("{}")
+        return {"step": 1}
+
+    monkeypatch.setattr(rp, "run_one", run_one)
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    cfg = to_dict(rp.method_config("hc_wo_obs", demos, 300, 0, 3))
+    # a shared file system: in place, on the task's CPUs, and nothing to send back and unpack over itself
+    assert rp._ray_task(cfg, str(tmp_path / "run"), str(demos), b"", 3) == ({"step": 1}, None)
+    assert calls[-1] == (str(tmp_path / "run"), str(demos), 3) and not list(scratch.glob("expertnav_*"))
+    # another node: a task that fails leaves no scratch folder behind
+    bad = {**cfg, "env": {**cfg["env"], "world": "no_such_world"}}
+    with pytest.raises(FileNotFoundError):
+        rp._ray_task(bad, str(tmp_path / "x" / "run"), str(tmp_path / "x" / "demos"), rp._pack(demos), 2)
+    assert calls[-1][0].startswith(str(scratch)) and calls[-1][2] == 2
+    assert not list(scratch.glob("expertnav_*")) and not (tmp_path / "x").exists()
+
+
 def test_a_private_instance_despite_ray_address(tmp_path, demos, monkeypatch, tiny):
     """Without --ray-address the sweep starts its own instance, even where RAY_ADDRESS (or a
     running `ray start`) names a cluster that plain ray.init() would join."""
