@@ -97,8 +97,14 @@ def _check_same_run(run: Path, cfg: Config) -> None:
     differ = "" if stored is None else changed_keys(stored, to_dict(cfg), allowed=("agent.device",))
     if differ:
         raise ConfigError(f"{run} holds a finished run whose config differs from this job's in {differ}; "
-                          f"use another --out (or extend that run with `expertnav train --out {run} --resume "
-                          f"--steps N`)")
+                          f"use another --out ({_extend_hint(run)})")
+
+
+def _extend_hint(run: Path) -> str:
+    if (run / "checkpoints" / "state.pt").exists():
+        return f"or extend that run with `expertnav train --out {run} --resume --steps N`"
+    return ("that run cannot be extended: it has no resume state, checkpoints/state.pt, as a run gathered "
+            "from a Ray node without the shared folders")
 
 
 def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False,
@@ -160,7 +166,8 @@ def _ray_task(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes,
 
 def _run_in_scratch(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes, cpus: int,
                     scratch: Path) -> tuple[dict, bytes]:
-    """Train and evaluate in ``scratch``; the packed run folder."""
+    """Train and evaluate in ``scratch``, then name the driver's folders again in what the run
+    stores (see :func:`_restore_paths`); the packed run folder."""
     demos, run = scratch / "demos", scratch / "run"
     _unpack(demos_tar, demos)
     cfg_dict = {**cfg_dict, "reward": {**cfg_dict["reward"]}, "buffer": {**cfg_dict["buffer"]}}
@@ -169,7 +176,40 @@ def _run_in_scratch(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: byt
     if cfg_dict["buffer"].get("demos"):
         cfg_dict["buffer"]["demos"] = str(demos)
     summary = run_one(cfg_dict, str(run), str(demos), max_threads=cpus)
+    _restore_paths(run, {str(demos): demos_dir, str(run): run_dir})
     return summary, _pack(run, skip=("state.pt",))
+
+
+def _restore_paths(run: Path, moved: dict[str, str]) -> None:
+    """Replace the scratch paths of ``moved`` (scratch -> driver's) in ``config.yaml`` and the policy
+    checkpoints' config, so that the gathered run's stored config is the one the job asked for
+    (a re-run accepts it, :func:`_check_same_run`) and names folders that exist on the driver."""
+    import yaml
+
+    from expertnav.checkpoint import atomic_torch_save, torch_load
+    from expertnav.demos.io import atomic_write_text
+
+    cfg = run / "config.yaml"
+    if cfg.is_file():
+        atomic_write_text(cfg, yaml.safe_dump(_renamed(yaml.safe_load(cfg.read_text()), moved), sort_keys=False))
+    for ck in sorted((run / "checkpoints").glob("*.pt")):
+        if ck.name != "state.pt":  # not sent back
+            data = torch_load(ck)
+            data["config"] = _renamed(data.get("config"), moved)
+            atomic_torch_save(data, ck)
+
+
+def _renamed(obj, moved: dict[str, str]):
+    """``obj`` with each key of ``moved`` replaced by its value in every string inside (scratch
+    folders are unique mkdtemp names, so a plain replace is safe)."""
+    if isinstance(obj, dict):
+        return {k: _renamed(v, moved) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_renamed(v, moved) for v in obj]
+    if isinstance(obj, str):
+        for old, new in moved.items():
+            obj = obj.replace(old, new)
+    return obj
 
 
 def _check_reachable(address: Optional[str], timeout: float = 10.0) -> None:

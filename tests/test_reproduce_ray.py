@@ -136,6 +136,36 @@ def test_the_task_trains_in_place_where_it_sees_the_folders_and_leaves_no_scratc
     assert not list(scratch.glob("expertnav_*")) and not (tmp_path / "x").exists()
 
 
+def test_a_run_gathered_from_a_node_without_the_folders_is_accepted_on_the_next_run(tmp_path, demos,
+                                                                                     monkeypatch, tiny):
+    """The task trains in scratch space, but the run it returns names the driver's folders (config,
+    checkpoints), so that a re-run of the job takes it for the run it asked for."""
+    import tempfile
+
+    from expertnav.checkpoint import load_checkpoint
+    from expertnav.config import ConfigError, to_dict
+    from expertnav.rundir import changed_keys
+
+    scratch = tmp_path / "scratch"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    out = tmp_path / "driver"  # not there yet: the task takes itself for another node's
+    cfg = rp.method_config("ours_w_buffer", out / "demos", 300, 0, 3, quick=True)
+    run = out / "runs" / "ours_w_buffer" / "seed_0"
+    summary, data = rp._ray_task(to_dict(cfg), str(run), str(out / "demos"), rp._pack(demos))
+    assert not list(scratch.glob("expertnav_*"))
+    _copy_demos(demos, out)  # the driver's side
+    rp._unpack(data, run)
+    for ck in ("latest.pt", "last.pt"):
+        assert changed_keys(load_checkpoint(run / "checkpoints" / ck)["config"], to_dict(cfg), allowed=()) == ""
+    before = (run / "done.json").stat().st_mtime_ns
+    rp.reproduce(out, seeds=1, quick=True, methods=["ours_w_buffer"], workers=1)  # was: differs in buffer.demos
+    assert (run / "done.json").stat().st_mtime_ns == before
+    with pytest.raises(ConfigError, match="cannot be extended: it has no resume state") as e:
+        rp.reproduce(out, seeds=1, budget=600, quick=True, methods=["ours_w_buffer"], workers=1)
+    assert "--resume" not in str(e.value)
+
+
 def test_a_private_instance_despite_ray_address(tmp_path, demos, monkeypatch, tiny):
     """Without --ray-address the sweep starts its own instance, even where RAY_ADDRESS (or a
     running `ray start`) names a cluster that plain ray.init() would join."""
