@@ -51,13 +51,19 @@ def _with_paper(ours: str, paper: Optional[float]) -> str:
     return ours + (f" (paper {paper:.2f})" if paper is not None else "")
 
 
+def _stored_train(runs: Iterable[Path], key: str, none: str) -> str:
+    """The stored ``train.<key>`` of ``runs``: 'N', 'N1/N2' when they differ, ``none`` when no run
+    has a config."""
+    from expertnav.rundir import stored_config
+
+    ns = {((stored_config(r) or {}).get("train") or {}).get(key) for r in runs} - {None}
+    return "/".join(str(n) for n in sorted(ns)) if ns else none
+
+
 def _eval_pairs(runs: Iterable[Path]) -> str:
     """'N' fixed evaluation pairs of ``runs`` (their stored ``train.eval_episodes``), 'N1/N2' when they
     differ, 'the' when no run has a config."""
-    from expertnav.rundir import stored_config
-
-    ns = {((stored_config(r) or {}).get("train") or {}).get("eval_episodes") for r in runs} - {None}
-    return "/".join(str(n) for n in sorted(ns)) if ns else "the"
+    return _stored_train(runs, "eval_episodes", "the")
 
 
 def _t5(row: dict) -> dict:
@@ -114,8 +120,10 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
         figs["learning"] = plot_learning_curves(named, out / "learning_curves.png", baseline=baseline or None)
         figs["q_wall"] = plot_q_curves(named, out / "fig6_fig7_q_wall.png", x="wall")
         figs["q_step"] = plot_q_curves(named, out / "fig6_fig7_q_steps.png", x="step")
+    steps = _stored_train((r for rs in runs.values() for r in rs), "steps", "?")
     md = ["# expertnav: the paper's comparison\n",
-          f"{seeds} seed(s) per method; mean ± S.D. over seeds. Paper numbers from Cimurs & Merchán-Cruz "
+          f"{seeds} seed(s) per method, {steps} env steps each (their train.steps); mean ± S.D. over seeds. "
+          f"Paper numbers from Cimurs & Merchán-Cruz "
           f"(Sensors 2022), Tables 3-5. r1 and r2 are *candidates* for the paper's refs [38], [39] (SPEC).\n",
           "## Expert feature coefficients (Table 3)\n", _coefficients_table(demos), ""]
     # success rates

@@ -181,9 +181,12 @@ def _run_in_scratch(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: byt
 
 
 def _restore_paths(run: Path, moved: dict[str, str]) -> None:
-    """Replace the scratch paths of ``moved`` (scratch -> driver's) in ``config.yaml`` and the policy
-    checkpoints' config, so that the gathered run's stored config is the one the job asked for
-    (a re-run accepts it, :func:`_check_same_run`) and names folders that exist on the driver."""
+    """Replace the scratch paths of ``moved`` (scratch -> driver's) in ``config.yaml``, the policy
+    checkpoints' config and the evaluation's JSON files, so that the gathered run's stored config
+    is the one the job asked for (a re-run accepts it, :func:`_check_same_run`) and every file
+    names folders that exist on the driver."""
+    import json
+
     import yaml
 
     from expertnav.checkpoint import atomic_torch_save, torch_load
@@ -197,6 +200,8 @@ def _restore_paths(run: Path, moved: dict[str, str]) -> None:
             data = torch_load(ck)
             data["config"] = _renamed(data.get("config"), moved)
             atomic_torch_save(data, ck)
+    for js in sorted((run / "eval").glob("*.json")):  # out_dir, the files, the coefficients' source
+        atomic_write_text(js, json.dumps(_renamed(json.loads(js.read_text()), moved), indent=2) + "\n")
 
 
 def _renamed(obj, moved: dict[str, str]):

@@ -46,6 +46,7 @@ def test_local_reproduce_resumes_and_reports(tmp_path, demos, monkeypatch):
     assert "Table 4" in text and "Table 5" in text and "Ours w/ buffer" in text and "H.C. w/ obs." in text
     assert "(paper 0.20)" in text  # the paper's Table 4 number beside ours
     assert "3 fixed start/goal pairs" in text  # the runs' train.eval_episodes, not a fixed 100
+    assert "1 seed(s) per method, 300 env steps each" in text  # the budget the numbers are of
     for m in ("ours_w_buffer", "hc_w_obs"):
         run = out / "runs" / m / "seed_0"
         step = json.loads((run / "done.json").read_text())["step"]

@@ -139,7 +139,7 @@ def test_the_task_trains_in_place_where_it_sees_the_folders_and_leaves_no_scratc
 def test_a_run_gathered_from_a_node_without_the_folders_is_accepted_on_the_next_run(tmp_path, demos,
                                                                                      monkeypatch, tiny):
     """The task trains in scratch space, but the run it returns names the driver's folders (config,
-    checkpoints), so that a re-run of the job takes it for the run it asked for."""
+    checkpoints, evaluation), so that a re-run of the job takes it for the run it asked for."""
     import tempfile
 
     from expertnav.checkpoint import load_checkpoint
@@ -158,6 +158,9 @@ def test_a_run_gathered_from_a_node_without_the_folders_is_accepted_on_the_next_
     rp._unpack(data, run)
     for ck in ("latest.pt", "last.pt"):
         assert changed_keys(load_checkpoint(run / "checkpoints" / ck)["config"], to_dict(cfg), allowed=()) == ""
+    texts = [p.read_text() for p in [run / "config.yaml", *run.glob("eval/*.json")]]
+    assert len(texts) > 3 and not any(str(scratch) in t for t in texts)
+    assert f'"out_dir": "{run / "eval"}"' in (run / "eval" / "summary.json").read_text()
     before = (run / "done.json").stat().st_mtime_ns
     rp.reproduce(out, seeds=1, quick=True, methods=["ours_w_buffer"], workers=1)  # was: differs in buffer.demos
     assert (run / "done.json").stat().st_mtime_ns == before
