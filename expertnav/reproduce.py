@@ -93,11 +93,27 @@ def _check_same_run(run: Path, cfg: Config) -> None:
     from expertnav.config import ConfigError
     from expertnav.rundir import changed_keys, stored_config
 
-    stored = stored_config(run)
-    differ = "" if stored is None else changed_keys(stored, to_dict(cfg), allowed=("agent.device",))
+    stored, wanted = stored_config(run), to_dict(cfg)
+    differ = "" if stored is None else changed_keys(stored, wanted, ("agent.device",) + _relative_alike(stored, wanted))
     if differ:
         raise ConfigError(f"{run} holds a finished run whose config differs from this job's in {differ}; "
                           f"use another --out ({_extend_hint(run)})")
+
+
+PATH_KEYS = ("buffer.demos", "reward.coefficients")  #: the comparison's own files in a run's config
+
+
+def _relative_alike(stored: dict, wanted: dict) -> tuple[str, ...]:
+    """The keys of :data:`PATH_KEYS` where a run of an earlier version (which kept a relative
+    ``--out`` relative) stored a relative path that names, from here, the absolute one wanted."""
+    alike = []
+    for key in PATH_KEYS:
+        section, name = key.split(".")
+        have, want = (stored.get(section) or {}).get(name), (wanted.get(section) or {}).get(name)
+        if isinstance(have, str) and isinstance(want, str) and not Path(have).is_absolute() \
+                and Path(have).absolute() == Path(want):
+            alike.append(key)
+    return tuple(alike)
 
 
 def _extend_hint(run: Path) -> str:

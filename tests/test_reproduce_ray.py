@@ -167,6 +167,12 @@ def test_a_run_gathered_from_a_node_without_the_folders_is_accepted_on_the_next_
     with pytest.raises(ConfigError, match="cannot be extended: it has no resume state") as e:
         rp.reproduce(out, seeds=1, budget=600, quick=True, methods=["ours_w_buffer"], workers=1)
     assert "--resume" not in str(e.value)
+    # a run of an earlier version, which stored a relative --out as given, is its run too
+    monkeypatch.chdir(tmp_path)
+    (run / "config.yaml").write_text((run / "config.yaml").read_text().replace(str(out), "driver"))
+    assert "demos: driver/demos" in (run / "config.yaml").read_text()
+    rp.reproduce("driver", seeds=1, quick=True, methods=["ours_w_buffer"], workers=1)
+    assert (run / "done.json").stat().st_mtime_ns == before
 
 
 def test_a_private_instance_despite_ray_address(tmp_path, demos, monkeypatch, tiny):
