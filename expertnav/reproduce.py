@@ -271,6 +271,20 @@ def _share(jobs: int, workers: Optional[int]) -> tuple[int, int]:
     return n, max(1, cores() // n)
 
 
+FAILED = "failed.log"  #: in a run folder: the traceback of the Ray task that last failed on it
+
+
+def _failure(run: Path, e: Exception) -> str:
+    """A failed task's error and the line that raised it, for the sweep's message; its whole
+    traceback (a RayTaskError's text holds the worker's) goes to ``RUN/failed.log``."""
+    text = str(e).strip() or type(e).__name__
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    frames = [line for line in lines if line.startswith("File ")]
+    run.mkdir(parents=True, exist_ok=True)
+    (run / FAILED).write_text(text + "\n")
+    return f"{run}: {lines[-1]}" + (f" ({frames[-1]})" if frames else "") + f"; traceback in {run / FAILED}"
+
+
 def _run_ray(jobs: list[tuple[dict, Path]], demos: Path, address: Optional[str],
              workers: Optional[int] = None) -> list[dict]:
     """Run ``jobs`` as Ray tasks, at most ``workers`` at once: on a private instance each task gets
@@ -293,10 +307,11 @@ def _run_ray(jobs: list[tuple[dict, Path]], demos: Path, address: Optional[str],
             try:
                 summary, data = ray.get(ref)
             except Exception as e:  # ray.exceptions.RayTaskError and the like
-                failed.append(f"{run}: {str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__}")
+                failed.append(_failure(run, e))
                 continue
             if data is not None:  # trained elsewhere; in place, the run is there already
                 _unpack(data, run)
+            (run / FAILED).unlink(missing_ok=True)  # an earlier try's
             out.append(summary)
         if failed:
             raise RuntimeError(f"{len(failed)} of {len(jobs)} Ray runs failed (the others are gathered; re-run to "

@@ -175,13 +175,33 @@ def test_a_run_gathered_from_a_node_without_the_folders_is_accepted_on_the_next_
     assert (run / "done.json").stat().st_mtime_ns == before
 
 
-def test_a_private_instance_despite_ray_address(tmp_path, demos, monkeypatch, tiny):
+def test_a_private_instance_despite_ray_address_and_the_traceback_of_a_failed_task(tmp_path, demos,
+                                                                                   monkeypatch, tiny):
     """Without --ray-address the sweep starts its own instance, even where RAY_ADDRESS (or a
-    running `ray start`) names a cluster that plain ray.init() would join."""
+    running `ray start`) names a cluster that plain ray.init() would join; a failed task's
+    message says where it was raised, and RUN/failed.log holds its whole traceback."""
     pytest.importorskip("ray")
+    from expertnav.rundir import stored_config
+
     monkeypatch.setenv("RAY_ADDRESS", f"127.0.0.1:{_closed_port()}")
     monkeypatch.setenv("RAY_ENABLE_UV_RUN_RUNTIME_ENV", "0")
+    make = rp.method_config
+
+    def method_config(method, *args, **kwargs):
+        cfg = make(method, *args, **kwargs)
+        if method == "r1":
+            cfg.env.world = "no_such_world"
+        return cfg
+
+    monkeypatch.setattr(rp, "method_config", method_config)
     out = tmp_path / "cmp"
     _copy_demos(demos, out)
-    rp.reproduce(out, seeds=1, quick=True, backend="ray", methods=["hc_wo_obs"])
-    assert rp.evaluated(out / "runs" / "hc_wo_obs" / "seed_0")
+    with pytest.raises(RuntimeError, match="1 of 2 Ray runs failed") as e:
+        rp.reproduce(out, seeds=1, quick=True, backend="ray", methods=["hc_wo_obs", "r1"], workers=1)
+    ok, bad = out / "runs" / "hc_wo_obs" / "seed_0", out / "runs" / "r1" / "seed_0"
+    assert rp.evaluated(ok) and not (ok / rp.FAILED).exists()
+    assert stored_config(ok)["agent"]["parallel_threads"] == 2  # capped at run time only
+    msg = str(e.value)
+    assert "no world named 'no_such_world'" in msg and '", line ' in msg and str(bad / rp.FAILED) in msg
+    log = (bad / rp.FAILED).read_text()
+    assert "_ray_task" in log and "run_one" in log and log.count('", line ') > 3
