@@ -12,6 +12,7 @@ keys, rather than reported; a run whose evaluation was cut short is evaluated ag
 from __future__ import annotations
 
 import io
+import re
 import shutil
 import tarfile
 import tempfile
@@ -277,7 +278,7 @@ FAILED = "failed.log"  #: in a run folder: the traceback of the Ray task that la
 def _failure(run: Path, e: Exception) -> str:
     """A failed task's error and the line that raised it, for the sweep's message; its whole
     traceback (a RayTaskError's text holds the worker's) goes to ``RUN/failed.log``."""
-    text = str(e).strip() or type(e).__name__
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(e)).strip() or type(e).__name__  # without Ray's terminal colours
     lines = [line.strip() for line in text.splitlines() if line.strip()]
     frames = [line for line in lines if line.startswith("File ")]
     run.mkdir(parents=True, exist_ok=True)

@@ -204,4 +204,4 @@ def test_a_private_instance_despite_ray_address_and_the_traceback_of_a_failed_ta
     msg = str(e.value)
     assert "no world named 'no_such_world'" in msg and '", line ' in msg and str(bad / rp.FAILED) in msg
     log = (bad / rp.FAILED).read_text()
-    assert "_ray_task" in log and "run_one" in log and log.count('", line ') > 3
+    assert "_ray_task" in log and "run_one" in log and log.count('", line ') > 3 and "\x1b[" not in log
