@@ -12,7 +12,7 @@ keys, rather than reported; a run whose evaluation was cut short is evaluated ag
 from __future__ import annotations
 
 import io
-import os
+import re
 import shutil
 import tarfile
 import tempfile
@@ -20,6 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Optional
 
+from expertnav.agents.threads import cores
 from expertnav.config import Config, from_dict, load_config, to_dict
 from expertnav.paper import DDPG_METHODS, METHODS
 
@@ -93,16 +94,41 @@ def _check_same_run(run: Path, cfg: Config) -> None:
     from expertnav.config import ConfigError
     from expertnav.rundir import changed_keys, stored_config
 
-    stored = stored_config(run)
-    differ = "" if stored is None else changed_keys(stored, to_dict(cfg), allowed=("agent.device",))
+    stored, wanted = stored_config(run), to_dict(cfg)
+    differ = "" if stored is None else changed_keys(stored, wanted, ("agent.device",) + _relative_alike(stored, wanted))
     if differ:
         raise ConfigError(f"{run} holds a finished run whose config differs from this job's in {differ}; "
-                          f"use another --out (or extend that run with `expertnav train --out {run} --resume "
-                          f"--steps N`)")
+                          f"use another --out ({_extend_hint(run)})")
 
 
-def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False) -> dict:
-    """Train (or resume, or skip when done) one run, then evaluate it. Safe in a subprocess."""
+PATH_KEYS = ("buffer.demos", "reward.coefficients")  #: the comparison's own files in a run's config
+
+
+def _relative_alike(stored: dict, wanted: dict) -> tuple[str, ...]:
+    """The keys of :data:`PATH_KEYS` where a run of an earlier version (which kept a relative
+    ``--out`` relative) stored a relative path that names, from here, the absolute one wanted."""
+    alike = []
+    for key in PATH_KEYS:
+        section, name = key.split(".")
+        have, want = (stored.get(section) or {}).get(name), (wanted.get(section) or {}).get(name)
+        if isinstance(have, str) and isinstance(want, str) and not Path(have).is_absolute() \
+                and Path(have).absolute() == Path(want):
+            alike.append(key)
+    return tuple(alike)
+
+
+def _extend_hint(run: Path) -> str:
+    if (run / "checkpoints" / "state.pt").exists():
+        return f"or extend that run with `expertnav train --out {run} --resume --steps N`"
+    return ("that run cannot be extended: it has no resume state, checkpoints/state.pt, as a run gathered "
+            "from a Ray node without the shared folders")
+
+
+def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False,
+            max_threads: Optional[int] = None) -> dict:
+    """Train (or resume, or skip when done) one run, then evaluate it. Safe in a subprocess.
+    ``max_threads``: the CPUs the run was given, a cap on ``agent.parallel_threads`` (the results
+    and the stored config stay as they are; concurrent runs on more threads than cores run ~10x slower)."""
     import json
 
     from expertnav.evaluate import evaluate_run
@@ -114,7 +140,8 @@ def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False) ->
         _check_same_run(run, cfg)
         summary = json.loads((run / "done.json").read_text())
     else:
-        summary = train(cfg, run, resume=(run / "checkpoints" / "state.pt").exists(), progress=progress)
+        summary = train(cfg, run, resume=(run / "checkpoints" / "state.pt").exists(), progress=progress,
+                        max_threads=max_threads)
     if not evaluated(run):
         # every method's r_ep uses the same (fitted) coefficients, so the columns compare; the file
         # itself is passed so that table5.json names it as their source
@@ -139,51 +166,153 @@ def _unpack(data: bytes, folder: Path) -> None:
         tar.extractall(folder, filter="data")
 
 
-def _ray_task(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes) -> tuple[dict, bytes]:
-    """Runs on a Ray worker. Where the driver's folders are not visible (another node), it
-    unpacks the demonstrations and trains in a scratch folder; it returns the run folder
-    (without the bulky resume state) so the driver gathers every result into DIR."""
-    cfg_dict = dict(cfg_dict)
-    run, demos = Path(run_dir), Path(demos_dir)
-    scratch = None
-    if not demos.exists():
-        scratch = Path(tempfile.mkdtemp(prefix="expertnav_"))
-        demos = scratch / "demos"
-        _unpack(demos_tar, demos)
-        run = scratch / "run"
-        cfg_dict["reward"] = {**cfg_dict["reward"]}
-        if cfg_dict["reward"].get("coefficients"):
-            cfg_dict["reward"]["coefficients"] = str(demos / "coefficients.yaml")
-        cfg_dict["buffer"] = {**cfg_dict["buffer"], "demos": str(demos) if cfg_dict["buffer"].get("demos") else None}
-    summary = run_one(cfg_dict, str(run), str(demos))
-    data = _pack(run, skip=("state.pt",))
-    if scratch is not None:
+def _ray_task(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes,
+              cpus: int = 1) -> tuple[dict, Optional[bytes]]:
+    """Runs on a Ray worker, on the ``cpus`` CPUs the task was given. Where the driver's folders
+    are visible (a shared file system) it trains in place and returns no folder; elsewhere (another
+    node) it trains in a scratch folder, removed however the task ends, and returns the run folder
+    (without the bulky resume state) so that the driver gathers every result into DIR."""
+    if Path(demos_dir).exists():
+        return run_one(cfg_dict, run_dir, demos_dir, max_threads=cpus), None
+    scratch = Path(tempfile.mkdtemp(prefix="expertnav_"))
+    try:
+        return _run_in_scratch(cfg_dict, run_dir, demos_dir, demos_tar, cpus, scratch)
+    finally:
         shutil.rmtree(scratch, ignore_errors=True)
-    return summary, data
 
 
-def _run_ray(jobs: list[tuple[dict, Path]], demos: Path, address: Optional[str]) -> list[dict]:
+def _run_in_scratch(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: bytes, cpus: int,
+                    scratch: Path) -> tuple[dict, bytes]:
+    """Train and evaluate in ``scratch``, then name the driver's folders again in what the run
+    stores (see :func:`_restore_paths`); the packed run folder."""
+    demos, run = scratch / "demos", scratch / "run"
+    _unpack(demos_tar, demos)
+    cfg_dict = {**cfg_dict, "reward": {**cfg_dict["reward"]}, "buffer": {**cfg_dict["buffer"]}}
+    if cfg_dict["reward"].get("coefficients"):
+        cfg_dict["reward"]["coefficients"] = str(demos / "coefficients.yaml")
+    if cfg_dict["buffer"].get("demos"):
+        cfg_dict["buffer"]["demos"] = str(demos)
+    summary = run_one(cfg_dict, str(run), str(demos), max_threads=cpus)
+    _restore_paths(run, {str(demos): demos_dir, str(run): run_dir})
+    return summary, _pack(run, skip=("state.pt",))
+
+
+def _restore_paths(run: Path, moved: dict[str, str]) -> None:
+    """Replace the scratch paths of ``moved`` (scratch -> driver's) in ``config.yaml``, the policy
+    checkpoints' config and the evaluation's JSON files, so that the gathered run's stored config
+    is the one the job asked for (a re-run accepts it, :func:`_check_same_run`) and every file
+    names folders that exist on the driver."""
+    import json
+
+    import yaml
+
+    from expertnav.checkpoint import atomic_torch_save, torch_load
+    from expertnav.demos.io import atomic_write_text
+
+    cfg = run / "config.yaml"
+    if cfg.is_file():
+        atomic_write_text(cfg, yaml.safe_dump(_renamed(yaml.safe_load(cfg.read_text()), moved), sort_keys=False))
+    for ck in sorted((run / "checkpoints").glob("*.pt")):
+        if ck.name != "state.pt":  # not sent back
+            data = torch_load(ck)
+            data["config"] = _renamed(data.get("config"), moved)
+            atomic_torch_save(data, ck)
+    for js in sorted((run / "eval").glob("*.json")):  # out_dir, the files, the coefficients' source
+        atomic_write_text(js, json.dumps(_renamed(json.loads(js.read_text()), moved), indent=2) + "\n")
+
+
+def _renamed(obj, moved: dict[str, str]):
+    """``obj`` with each key of ``moved`` replaced by its value in every string inside (scratch
+    folders are unique mkdtemp names, so a plain replace is safe)."""
+    if isinstance(obj, dict):
+        return {k: _renamed(v, moved) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_renamed(v, moved) for v in obj]
+    if isinstance(obj, str):
+        for old, new in moved.items():
+            obj = obj.replace(old, new)
+    return obj
+
+
+def _check_reachable(address: Optional[str], timeout: float = 10.0) -> None:
+    """Refuse a ``HOST:PORT`` (or ``ray://HOST:PORT``) where nothing answers, which ``ray.init``
+    would retry every 30 s without end; no address, ``auto`` and ``local`` are Ray's to resolve."""
+    import socket
+
+    if not address or address in ("auto", "local"):
+        return
+    host, _, port = address.split("://", 1)[-1].rpartition(":")
+    if not host or not port.isdigit():
+        return  # not HOST:PORT: Ray's own error says what it expects
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as e:
+        raise ConnectionError(f"no Ray cluster answers at --ray-address {address} "
+                              f"({e.strerror or type(e).__name__}); start one there with `ray start --head`, "
+                              f"or leave --ray-address out for a local one") from None
+
+
+def _ray_connect(address: Optional[str], cpus: int) -> None:
+    """Connect to the cluster at ``address``; without one, start a private instance of ``cpus`` CPUs
+    bound to loopback (``address="local"``: not the cluster that ``RAY_ADDRESS`` or a running
+    ``ray start`` names, which plain ``ray.init()`` would join, refusing ``num_cpus``)."""
     import ray
 
     if address:
         ray.init(address=address, ignore_reinit_error=True)
-    else:  # a local instance bound to loopback
-        ray.init(num_cpus=os.cpu_count(), include_dashboard=False, ignore_reinit_error=True,
+    else:
+        ray.init(address="local", num_cpus=cpus, include_dashboard=False, ignore_reinit_error=True,
                  _node_ip_address="127.0.0.1")
+
+
+def _share(jobs: int, workers: Optional[int]) -> tuple[int, int]:
+    """(runs at once, CPUs each) on this machine: ``workers`` runs (default one per core, at most one
+    per job) sharing the cores this process may use (its affinity, not the machine's count)."""
+    n = workers or max(1, min(jobs, cores()))
+    return n, max(1, cores() // n)
+
+
+FAILED = "failed.log"  #: in a run folder: the traceback of the Ray task that last failed on it
+
+
+def _failure(run: Path, e: Exception) -> str:
+    """A failed task's error and the line that raised it, for the sweep's message; its whole
+    traceback (a RayTaskError's text holds the worker's) goes to ``RUN/failed.log``."""
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(e)).strip() or type(e).__name__  # without Ray's terminal colours
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    frames = [line for line in lines if line.startswith("File ")]
+    run.mkdir(parents=True, exist_ok=True)
+    (run / FAILED).write_text(text + "\n")
+    return f"{run}: {lines[-1]}" + (f" ({frames[-1]})" if frames else "") + f"; traceback in {run / FAILED}"
+
+
+def _run_ray(jobs: list[tuple[dict, Path]], demos: Path, address: Optional[str],
+             workers: Optional[int] = None) -> list[dict]:
+    """Run ``jobs`` as Ray tasks, at most ``workers`` at once: on a private instance each task gets
+    its share of this machine's cores (see :func:`_share`), on a cluster one CPU."""
+    import ray
+
+    n, cpus = (workers or len(jobs), 1) if address else _share(len(jobs), workers)
+    _ray_connect(address, n * cpus)
     try:
-        task = ray.remote(num_cpus=1)(_ray_task)
+        task = ray.remote(num_cpus=cpus)(_ray_task)
         demos_ref = ray.put(_pack(demos))
-        pending = {task.remote(cfg, str(run), str(demos), demos_ref): run for cfg, run in jobs}
+        queue, pending = list(jobs), {}
         out, failed = [], []
-        while pending:  # gather each run as it ends: a failed or interrupted sweep keeps the finished ones
+        while queue or pending:  # gather each run as it ends: a failed or interrupted sweep keeps the finished ones
+            while queue and len(pending) < n:
+                cfg, run = queue.pop(0)
+                pending[task.remote(cfg, str(run), str(demos), demos_ref, cpus)] = run
             (ref,), _ = ray.wait(list(pending), num_returns=1)
             run = pending.pop(ref)
             try:
                 summary, data = ray.get(ref)
             except Exception as e:  # ray.exceptions.RayTaskError and the like
-                failed.append(f"{run}: {str(e).strip().splitlines()[-1] if str(e).strip() else type(e).__name__}")
+                failed.append(_failure(run, e))
                 continue
-            _unpack(data, run)
+            if data is not None:  # trained elsewhere; in place, the run is there already
+                _unpack(data, run)
+            (run / FAILED).unlink(missing_ok=True)  # an earlier try's
             out.append(summary)
         if failed:
             raise RuntimeError(f"{len(failed)} of {len(jobs)} Ray runs failed (the others are gathered; re-run to "
@@ -226,13 +355,30 @@ def _end_with_parent() -> None:
 
 
 # ------------------------------------------------------------------ the command
+BACKENDS = ("local", "ray")
+
+
+def _check_backend(backend: str) -> None:
+    """Refuse an unknown backend, or Ray where it is not installed, before any work."""
+    import importlib.util
+
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    if backend == "ray" and importlib.util.find_spec("ray") is None:
+        raise ValueError("--backend ray needs Ray, which is not installed: pip install 'expertnav[cluster]' "
+                         "(or pip install 'ray>=2.9'), or use --backend local")
+
+
 def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, backend: str = "local",
               quick: bool = False, ray_address: Optional[str] = None, ddpg: bool = False,
               methods: Optional[list[str]] = None, workers: Optional[int] = None, peer: bool = False) -> Path:
     """Collect/fit, train every method x seed, evaluate, and write DIR/report.md."""
     from expertnav.report import write_report
 
-    out = Path(out)
+    _check_backend(backend)
+    if backend == "ray":
+        _check_reachable(ray_address)
+    out = Path(out).absolute()  # the runs' configs name the demos; a Ray worker's cwd is not ours
     eval_episodes = QUICK["eval_episodes"] if quick else 100
     if quick:
         budget = budget or QUICK["budget"]
@@ -251,19 +397,17 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
     print(f"reproduce: {len(jobs)} runs ({len(jobs) - len(todo)} already finished), backend {backend}")
     if todo:
         if backend == "ray":
-            _run_ray(todo, demos, ray_address)
-        elif backend == "local":
-            n = workers or max(1, min(len(todo), os.cpu_count() or 1))
+            _run_ray(todo, demos, ray_address, workers)
+        else:
+            n, cpus = _share(len(todo), workers)
             if n == 1:
                 for c, r in todo:
-                    run_one(c, str(r), str(demos), progress=True)
+                    run_one(c, str(r), str(demos), progress=True, max_threads=cpus)
             else:
                 with ProcessPoolExecutor(max_workers=n, initializer=_end_with_parent) as pool:
-                    futs = [pool.submit(run_one, c, str(r), str(demos)) for c, r in todo]
+                    futs = [pool.submit(run_one, c, str(r), str(demos), max_threads=cpus) for c, r in todo]
                     for f in futs:
                         f.result()
-        else:
-            raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
     _baselines(out, demos, budget or method_config("ours_w_buffer", demos, None, 0, eval_episodes).train.steps,
                eval_episodes, peer)
     report = write_report(out, names, seeds, demos)
