@@ -174,8 +174,9 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
     md += ["## Table 5: trajectory level, from each expert file's start to its goal\n",
            "L2 = sum over policy positions of the distance to the nearest expert position (m). The "
            "successes-only rows (not in the paper) leave out the failed episodes: a collision ends early "
-           "(small step_delta and L2), a timeout runs 500 steps (large ones). Expert (ours): the demonstrations themselves (v and |w| over their "
-           "samples, r_ep of their transitions; the paper's expert: mean v 0.59, mean |w| 0.52).\n",
+           "(small step_delta and L2), a timeout runs 500 steps (large ones). Expert (ours): the "
+           "demonstrations themselves (v and |w| over their samples, r_ep of their transitions; the paper's "
+           "expert: mean v 0.59, mean |w| 0.52).\n",
            _table(header, rows), ""]
     md += ["## Figures\n"]
     if figs:

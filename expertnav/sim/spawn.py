@@ -60,7 +60,8 @@ def sample_free(world: World, prims: Primitives, rng: np.random.Generator, clear
         pts = _in_regions(world, rng, _BATCH)
         ok = clearance(pts, prims) >= clear
         if avoid is not None and len(avoid):
-            ok &= np.hypot(pts[:, None, 0] - avoid[None, :, 0], pts[:, None, 1] - avoid[None, :, 1]).min(1) >= avoid_dist
+            d = np.hypot(pts[:, None, 0] - avoid[None, :, 0], pts[:, None, 1] - avoid[None, :, 1])
+            ok &= d.min(1) >= avoid_dist
         idx = np.flatnonzero(ok)
         if idx.size:
             return pts[idx[0]]
