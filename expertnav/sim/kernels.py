@@ -547,6 +547,30 @@ def _place_movers(j, e, u, n_u, regions, cdf, st_segs, st_shape, st_nshapes, st_
 
 
 @njit
+def _point_around(ax, ay, u, p, n_u, regions, dmin, dmax, s_clear, e, n_check, grid, gx0, gy0, gh, margin,
+                  st_segs, st_shape, st_nshapes, st_circles, parity, mover_pose, m_box, m_R, m_rin, m_rad, m_off,
+                  segs):
+    """One candidate point ``dmin``-``dmax`` m from (ax, ay), at a distance and bearing uniform from
+    ``u[p], u[p + 1]``: ``(accepted, x, y, p after the numbers used)``, accepted when it lies in
+    the regions, at that distance and with clearance; ``p = -1`` when the uniforms ran out."""
+    if p + 2 > n_u:
+        return False, 0.0, 0.0, -1
+    r = dmin + (dmax - dmin) * u[p]
+    a = -PI + TWO_PI * u[p + 1]
+    p += 2
+    qx = ax + r * math.cos(a)
+    qy = ay + r * math.sin(a)
+    if not _in_regions(qx, qy, regions):
+        return False, qx, qy, p
+    dist = math.hypot(qx - ax, qy - ay)
+    if dist < dmin or dist > dmax:
+        return False, qx, qy, p
+    ok = _free_ok(qx, qy, s_clear, e, n_check, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes,
+                  st_circles, parity, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs)
+    return ok, qx, qy, p
+
+
+@njit
 def _sample_pair(j, e, u, p, n_u, n_check, regions, cdf, st_segs, st_shape, st_nshapes, st_circles, grid, gx0,
                  gy0, gh, margin, m_box, m_R, m_rin, m_rad, m_off, s_clear, dmin, dmax, mover_pose, segs,
                  start_out, goal_out, parity):
@@ -564,20 +588,12 @@ def _sample_pair(j, e, u, p, n_u, n_check, regions, cdf, st_segs, st_shape, st_n
         if not found:
             return START_GOAL_FAILED
         for _ in range(GOAL_TRIES):
-            if p + 2 > n_u:
+            ok, gx, gy, p = _point_around(sx, sy, u, p, n_u, regions, dmin, dmax, s_clear, e, n_check, grid, gx0,
+                                          gy0, gh, margin, st_segs, st_shape, st_nshapes, st_circles, parity,
+                                          mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs)
+            if p < 0:
                 return NEED_MORE
-            r = dmin + (dmax - dmin) * u[p]
-            a = -PI + TWO_PI * u[p + 1]
-            p += 2
-            gx = sx + r * math.cos(a)
-            gy = sy + r * math.sin(a)
-            if not _in_regions(gx, gy, regions):
-                continue
-            dist = math.hypot(gx - sx, gy - sy)
-            if dist < dmin or dist > dmax:
-                continue
-            if _free_ok(gx, gy, s_clear, e, n_check, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes,
-                        st_circles, parity, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs):
+            if ok:
                 if p + 1 > n_u:
                     return NEED_MORE
                 start_out[j, 0] = sx
@@ -597,20 +613,12 @@ def _sample_free_end(j, e, u, p, n_u, n_check, start_free, ax, ay, regions, st_s
     it (uniform distance and bearing) in the regions with clearance; a start (``start_free``, into
     start_out[j], with a uniform yaw) or a goal (into goal_out[j]). Returns the status."""
     for _ in range(SG_ROUNDS * GOAL_TRIES):
-        if p + 2 > n_u:
+        ok, qx, qy, p = _point_around(ax, ay, u, p, n_u, regions, dmin, dmax, s_clear, e, n_check, grid, gx0, gy0,
+                                      gh, margin, st_segs, st_shape, st_nshapes, st_circles, parity, mover_pose,
+                                      m_box, m_R, m_rin, m_rad, m_off, segs)
+        if p < 0:
             return NEED_MORE
-        r = dmin + (dmax - dmin) * u[p]
-        a = -PI + TWO_PI * u[p + 1]
-        p += 2
-        qx = ax + r * math.cos(a)
-        qy = ay + r * math.sin(a)
-        if not _in_regions(qx, qy, regions):
-            continue
-        dist = math.hypot(qx - ax, qy - ay)
-        if dist < dmin or dist > dmax:
-            continue
-        if not _free_ok(qx, qy, s_clear, e, n_check, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes,
-                        st_circles, parity, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs):
+        if not ok:
             continue
         if start_free:
             if p + 1 > n_u:
