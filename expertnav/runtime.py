@@ -56,7 +56,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 
 from expertnav import constants as C
-from expertnav.scan import bin_readings, fill_empty_bins, longest_gap
+from expertnav.scan import bin_readings, fill_empty_bins, longest_gap, valid_readings
 from expertnav.sim.core import wrap_angle
 from expertnav.sim.lidar import bag_scan
 
@@ -143,12 +143,7 @@ def binned_scan(ranges: Any, angle_min: float, angle_increment: float, *, angle_
     rmax = None if range_max is None or not math.isfinite(float(range_max)) or float(range_max) <= 0 \
         else float(range_max)
     rmin = None if range_min is None or not math.isfinite(float(range_min)) else float(range_min)
-    invalid = np.isnan(r)
-    if rmin is not None:
-        invalid |= finite & (r < rmin)  # REP 117: below range_min is not a measurement
-    if rmax is not None and not over_range_free:
-        invalid |= finite & (r > rmax)
-    bad = float(invalid[front].mean())
+    bad = float((~valid_readings(r, rmin, rmax, over_range_free))[front].mean())
     if bad > max_nan_fraction:
         raise UnusableInput(f"scan: {100 * bad:.0f}% of the {n_front} readings in the front 180 deg are invalid "
                             f"(NaN, below range_min{'' if over_range_free else ' or above range_max'}; "

@@ -34,6 +34,20 @@ from expertnav.constants import MAX_RANGE, N_BEAMS
 _EDGE_TOL_DEG = 1e-3  #: bin-edge tolerance, deg (absorbs float32 angle_min and angle_increment)
 
 
+def valid_readings(r: np.ndarray, range_min: Optional[float] = None, range_max: Optional[float] = None,
+                   over_range_free: bool = True) -> np.ndarray:
+    """(R,) True for the readings that are measurements: not NaN, not a negative finite number, not
+    finite below ``range_min``, and (unless ``over_range_free``) not finite above ``range_max``;
+    +-inf are REP 117 readings (no return, too close)."""
+    finite = np.isfinite(r)
+    valid = ~np.isnan(r) & ~(finite & (r < 0))
+    if range_min is not None and math.isfinite(range_min):
+        valid &= ~(finite & (r < range_min))
+    if not over_range_free and range_max is not None and math.isfinite(range_max):
+        valid &= ~(finite & (r > range_max))
+    return valid
+
+
 def bin_readings(ranges: np.ndarray, angle_min: float, angle_increment: float, range_max: Optional[float] = None,
                  range_min: Optional[float] = None, over_range_free: bool = True) -> np.ndarray:
     """Raw readings (R,) at ``angle_min + i * angle_increment`` (rad) -> (180,) float64 ranges, m,
@@ -52,21 +66,12 @@ def bin_readings(ranges: np.ndarray, angle_min: float, angle_increment: float, r
     k[(k == N_BEAMS) & (ang <= 90.0 + _EDGE_TOL_DEG)] = N_BEAMS - 1  # exactly +90 deg
 
     val = r.copy()
-    valid = ~np.isnan(val)
     no_return = np.isposinf(val)
-    finite = np.isfinite(r)
-    if range_max is not None and math.isfinite(range_max):
-        over = finite & (val > range_max)
-        if over_range_free:
-            no_return |= over
-        else:
-            valid &= ~over
+    if over_range_free and range_max is not None and math.isfinite(range_max):
+        no_return |= np.isfinite(r) & (r > range_max)
     val[no_return] = MAX_RANGE
     val[np.isneginf(val)] = 0.0
-    valid &= ~(finite & (r < 0))
-    if range_min is not None and math.isfinite(range_min):
-        valid &= ~(finite & (r < range_min))
-    valid &= (k >= 0) & (k < N_BEAMS)
+    valid = valid_readings(r, range_min, range_max, over_range_free) & (k >= 0) & (k < N_BEAMS)
     val = np.clip(val, 0.0, MAX_RANGE)
 
     out = np.full(N_BEAMS, np.inf)
