@@ -105,6 +105,7 @@ class Trainer:
         self.episodes = 0
         self.ep_return = np.zeros(cfg.env.num_envs)
         self.recent = deque(maxlen=100)  # (end code, return) of the last episodes
+        self._lines = False  # progress as plain lines (set by run() when stderr is not a TTY)
         self.window = self._new_window()
         self.wall_offset = 0.0  # wall time of earlier sessions of this run
         self.best: Optional[dict] = None  # {"success", "step", "actor"}: best on the validation pairs
@@ -168,7 +169,7 @@ class Trainer:
                 self.tb.add_scalar(f"train/{k}", rec[k], self.step)
         self.tb.add_scalar("train/sigma", rec["sigma"], self.step)
         self.window = self._new_window()
-        if getattr(self, "_lines", False):
+        if self._lines:
             t, s0, u0 = self._line_t
             dt = max(time.time() - t, 1e-9)
             sr = f"{np.mean([c == 1 for c in self.recent]):.0%}" if self.recent else "-"
