@@ -26,11 +26,16 @@ except ImportError:  # pragma: no cover - not on Windows: a live temp folder is 
 TMP_DIR_TAG = ".tmp-"  #: ``eval`` is built in ``eval.tmp-XXXX`` next to it (see :func:`atomic_dir`)
 
 
-def new_file_mode() -> int:
-    """The mode ``open(path, "w")`` gives a new file: 0o666 less the umask."""
+def _umask() -> int:
+    """The process's umask (read by setting and restoring it)."""
     umask = os.umask(0o022)
     os.umask(umask)
-    return 0o666 & ~umask
+    return umask
+
+
+def new_file_mode() -> int:
+    """The mode ``open(path, "w")`` gives a new file: 0o666 less the umask."""
+    return 0o666 & ~_umask()
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[IO[Any]], Any], *, binary: bool = False,
@@ -114,12 +119,6 @@ def atomic_dir(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         if fd is not None:
             os.close(fd)
-
-
-def _umask() -> int:
-    umask = os.umask(0o022)
-    os.umask(umask)
-    return umask
 
 
 def _swap_in(tmp: Path, path: Path, attempts: int = 5) -> None:
