@@ -5,7 +5,7 @@
 #   python3-sensor-msgs  sensor_msgs/LaserScan         python3-nav-msgs   nav_msgs/Odometry
 #   python3-geometry-msgs geometry_msgs/Twist, PoseStamped  python3-std-msgs  std_msgs/Bool, String
 # (the full `ros-core` metapackage, with roscore/roslaunch, also works but is ~80 packages).
-# They install for the system Python (/usr/lib/python3/dist-packages); expertnav.ros.import_rospy
+# They install for the system Python (/usr/lib/python3/dist-packages); expertnav.deploy.ros.import_rospy
 # appends that folder to the venv's sys.path (after the venv's own packages).
 # Without apt-get (not Debian) it only warns: the ROS end-to-end test then skips itself.
 set -euo pipefail

@@ -8,6 +8,6 @@ Reinforcement Learning in Floor Cleaning Robot Navigation", Sensors 2022, 22, 77
 
 __version__ = "0.1.0"
 
-from expertnav.env import register_envs as _register_envs  # noqa: E402
+from expertnav.core.env import register_envs as _register_envs  # noqa: E402
 
 _register_envs()

@@ -27,25 +27,25 @@ def _positive_int(text: str) -> int:
 
 # ----------------------------------------------------------------------------- handlers
 def _run(a):
-    from expertnav.pipeline import main_job
+    from expertnav.experiments.pipeline import main_job
 
     main_job(out=a.out, quick=a.quick, seed=a.seed)
 
 
 def _drive(a):
-    from expertnav.env.drive import demo_drive
+    from expertnav.core.env.drive import demo_drive
 
     print(demo_drive(world=a.world, out=a.out, steps=a.steps, seed=a.seed))
 
 
 def _worlds_list(a):
-    from expertnav.worlds import list_worlds
+    from expertnav.core.worlds import list_worlds
 
     print("\n".join(list_worlds()))
 
 
 def _worlds_show(a):
-    from expertnav.plotting import save_world_png
+    from expertnav.core.plotting import save_world_png
 
     print(save_world_png(a.name, a.out))
 
@@ -72,25 +72,25 @@ def _bench_ceiling(a):
 
 
 def _demos_collect(a):
-    from expertnav.demos.collect import collect
+    from expertnav.method.demos.collect import collect
 
     collect(expert=a.expert, world=a.world, n=a.n, seed=a.seed, out=a.out, overwrite=a.overwrite)
 
 
 def _demos_stats(a):
-    from expertnav.demos.stats import demo_stats
+    from expertnav.method.demos.stats import demo_stats
 
     demo_stats(a.dir, png=a.png)
 
 
 def _demos_teleop(a):
-    from expertnav.demos.teleop import run_teleop
+    from expertnav.method.demos.teleop import run_teleop
 
     run_teleop(world=a.world, out=a.out, backend=a.backend, seed=a.seed, episodes=a.episodes)
 
 
 def _demos_import_bag(a):
-    from expertnav.demos.rosbag import import_bag
+    from expertnav.method.demos.rosbag import import_bag
 
     path = import_bag(a.bag, out=a.out, goal=a.goal, scan_topic=a.scan, odom_topic=a.odom, cmd_topic=a.cmd,
                       world=a.world, overwrite=a.overwrite)
@@ -98,45 +98,45 @@ def _demos_import_bag(a):
 
 
 def _fit(a):
-    from expertnav.features import fit_command
+    from expertnav.method.features import fit_command
 
     fit_command(a.dir, out=a.out)
 
 
 def _train(a):
-    from expertnav.train import train_command
+    from expertnav.core.train import train_command
 
     train_command(config=a.config, out=a.out, steps=a.steps, seed=a.seed, resume=a.resume, device=a.device)
 
 
 def _evaluate(a):
-    from expertnav.evaluate import evaluate_run
+    from expertnav.experiments.evaluate import evaluate_run
 
     evaluate_run(a.run_dir, demos=a.demos, world=a.world, episodes=a.episodes, coefficients=a.coefficients)
 
 
 def _figures(a):
-    from expertnav.figures import plot_runs
+    from expertnav.experiments.figures import plot_runs
 
     for path in plot_runs(a.runs, a.out, x=a.x):
         print(path)
 
 
 def _reproduce(a):
-    from expertnav.reproduce import reproduce
+    from expertnav.experiments.reproduce import reproduce
 
     reproduce(out=a.out, seeds=a.seeds, budget=a.budget, backend=a.backend, quick=a.quick,
               ray_address=a.ray_address, ddpg=a.ddpg, peer=a.peer, workers=a.workers)
 
 
 def _export(a):
-    from expertnav.export import export_onnx
+    from expertnav.deploy.export import export_onnx
 
     print(export_onnx(a.run_dir, a.onnx))
 
 
 def _ros_run(a):
-    from expertnav.ros.node import run_node
+    from expertnav.deploy.ros.node import run_node
 
     try:
         run_node(policy=a.policy, rate=a.rate, stale_s=a.stale, scan_yaw_offset=a.scan_yaw_offset,

@@ -50,7 +50,7 @@ def test_counts_must_be_positive(argv, tmp_path, monkeypatch, capsys):
 
 
 def test_main_job_quick(tmp_path, monkeypatch):
-    import expertnav.pipeline as pl
+    import expertnav.experiments.pipeline as pl
 
     real = pl.load_config
 

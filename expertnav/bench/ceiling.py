@@ -28,10 +28,10 @@ from typing import Callable, Iterator
 import torch
 from torch.utils._python_dispatch import TorchDispatchMode
 
-from expertnav.agents import make_agent, networks
-from expertnav.agents.td3 import OffPolicyAgent
+from expertnav.core.agents import make_agent, networks
+from expertnav.core.agents.td3 import OffPolicyAgent
 from expertnav.bench.train import BATCH, _ours, _sampler, _sb3, _take_turns, check_counts, updates_per_env_step
-from expertnav.config import AgentConfig
+from expertnav.core.config import AgentConfig
 
 #: products of the 800 x 600 layers' size (42 x 800 x 600 multiply-adds) per TD3 update at policy
 #: delay 2, by network and pass: the target critics, the critics and, every other update, critic

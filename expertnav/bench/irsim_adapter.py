@@ -1,6 +1,6 @@
 """The same scene in IR-SIM (https://github.com/hanruihua/ir-sim), for `expertnav bench sim`.
 
-:func:`irsim_config` turns an expertnav :class:`~expertnav.worlds.World` into IR-SIM's world
+:func:`irsim_config` turns an expertnav :class:`~expertnav.core.worlds.World` into IR-SIM's world
 mapping (what its YAML files hold); :func:`make_irsim_env` builds a headless IR-SIM environment
 from it; :func:`measure_irsim` steps that environment with a constant command and returns
 env-steps/s.
@@ -43,8 +43,8 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
-from expertnav.constants import BEAM_ANGLES_DEG, DT, MAX_RANGE, N_BEAMS, ROBOT_RADIUS
-from expertnav.worlds import Mover, Obstacle, World, load_world
+from expertnav.core.constants import BEAM_ANGLES_DEG, DT, MAX_RANGE, N_BEAMS, ROBOT_RADIUS
+from expertnav.core.worlds import Mover, Obstacle, World, load_world
 
 #: The constant command of the benchmark, (v m/s, w rad/s): a circle of 2.5 m radius.
 DEFAULT_COMMAND = (0.5, 0.2)

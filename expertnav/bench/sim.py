@@ -5,7 +5,7 @@ All measured in one process on the same world:
 - ``single``: ``gymnasium.make('expertnav/Nav-v0', world=...)`` stepped with uniform random
   actions in [-1, 1]^2, reset when an episode ends (goal, collision or truncation).
 - ``batched_N``: ``gymnasium.make_vec('expertnav/Nav-v0', num_envs=N,
-  vectorization_mode='vector_entry_point')`` (the native :class:`~expertnav.env.NavVectorEnv`
+  vectorization_mode='vector_entry_point')`` (the native :class:`~expertnav.core.env.NavVectorEnv`
   over one ``BatchSim``, same-step autoreset of finished envs) stepped with uniform random
   actions; one batched step counts N env-steps.
 - ``irsim``: IR-SIM on the same obstacles, robot and 180-beam lidar, stepped with a constant
@@ -26,7 +26,7 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
-from expertnav.worlds import World, load_world
+from expertnav.core.worlds import World, load_world
 
 BATCH_SIZES = (16, 64, 256)
 ENV_ID = "expertnav/Nav-v0"

@@ -2,7 +2,7 @@
 
 Three learners do the same TD3 update (twin critics, smoothing, policy delay 2) on random data:
 
-- ``ours``: :func:`expertnav.agents.make_agent` (closed-form gradients, stacked twin critic, fused
+- ``ours``: :func:`expertnav.core.agents.make_agent` (closed-form gradients, stacked twin critic, fused
   Adam, flat soft update), called as the trainer calls it: ``update_many`` on the updates of one
   vector env step (:func:`updates_per_env_step`), which shares each pair's target pass;
 - ``naive``: the same networks written plainly (two :class:`Critic` modules, default Adam, a Python
@@ -40,13 +40,13 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from expertnav.agents import make_agent
-from expertnav.agents.td3 import OffPolicyAgent
-from expertnav.agents.networks import Actor, Critic
-from expertnav.agents.threads import ThreadCount
-from expertnav.buffers import MixedSampler, ReplayBuffer
-from expertnav.config import AgentConfig, load_config
-from expertnav.constants import ACT_DIM, MAX_RANGE, OBS_DIM
+from expertnav.core.agents import make_agent
+from expertnav.core.agents.td3 import OffPolicyAgent
+from expertnav.core.agents.networks import Actor, Critic
+from expertnav.core.agents.threads import ThreadCount
+from expertnav.core.replay import MixedSampler, ReplayBuffer
+from expertnav.core.config import AgentConfig, load_config
+from expertnav.core.constants import ACT_DIM, MAX_RANGE, OBS_DIM
 
 BATCH = 42  #: h_batch + e_batch of the paper (Table 3)
 N_TRANSITIONS = 10_000  #: random transitions in each learner's buffer
@@ -173,7 +173,7 @@ def _sampler(seed: int) -> MixedSampler:
 def updates_per_env_step() -> int:
     """The updates the trainer runs together after each vector env step of the shipped recipe
     (``num_envs x updates_per_step``: 16 x 0.25 = 4)."""
-    from expertnav.reproduce import CONFIG_DIR
+    from expertnav.experiments.reproduce import CONFIG_DIR
 
     cfg = load_config(CONFIG_DIR / "recipe.yaml")
     return max(1, int(cfg.env.num_envs * cfg.train.updates_per_step))

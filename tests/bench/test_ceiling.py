@@ -4,10 +4,10 @@ speed asserted)."""
 import pytest
 import torch
 
-from expertnav.agents import make_agent, networks
+from expertnav.core.agents import make_agent, networks
 from expertnav.bench.ceiling import (
     PRODUCTS_PER_UPDATE, SHRUNK, products_per_update, run_ceiling_bench, shrunk_widths)
-from expertnav.config import AgentConfig
+from expertnav.core.config import AgentConfig
 
 
 @pytest.mark.parametrize("parallel_threads", [1, 2])  # plain products, and the actor's blocked ones

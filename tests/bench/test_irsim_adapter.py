@@ -9,8 +9,8 @@ pytest.importorskip("irsim")
 
 from expertnav.bench.irsim_adapter import (  # noqa: E402
     LIDAR_ANGLE_RANGE, irsim_config, make_irsim_env, measure_irsim, scene_layout)
-from expertnav.constants import BEAM_ANGLES_DEG, MAX_RANGE, N_BEAMS  # noqa: E402
-from expertnav.worlds import load_world, parse_world  # noqa: E402
+from expertnav.core.constants import BEAM_ANGLES_DEG, MAX_RANGE, N_BEAMS  # noqa: E402
+from expertnav.core.worlds import load_world, parse_world  # noqa: E402
 
 # Robot at (2, 5) facing +x in a walled 10 m x 10 m room (walls 0.2 m thick on the edges, so their
 # inner faces are at 0.1 and 9.9). Ahead: a box whose near face is 3 m away; left: a circle whose

@@ -3,16 +3,16 @@
 import pytest
 import torch
 
-from expertnav.agents.threads import cores
+from expertnav.core.agents.threads import cores
 
 pytest.importorskip("stable_baselines3")
 
-from expertnav.agents.networks import Actor, Critic  # noqa: E402
+from expertnav.core.agents.networks import Actor, Critic  # noqa: E402
 from expertnav.bench.train import (  # noqa: E402
     BATCH, run_train_bench, sb3_model, updates_per_env_step)
-from expertnav.config import load_config  # noqa: E402
-from expertnav.constants import OBS_DIM  # noqa: E402
-from expertnav.reproduce import CONFIG_DIR  # noqa: E402
+from expertnav.core.config import load_config  # noqa: E402
+from expertnav.core.constants import OBS_DIM  # noqa: E402
+from expertnav.experiments.reproduce import CONFIG_DIR  # noqa: E402
 
 
 def test_bench_reports_every_learner_and_the_ratios():

@@ -1,0 +1,71 @@
+"""Frames of the map, robot, lidar rays, goal and trail (PIL), and a pygame window for 'human'."""
+
+from __future__ import annotations
+
+import os
+from typing import Optional
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from expertnav.core.constants import ROBOT_RADIUS
+from expertnav.core.sim.lidar import BEAM_ANGLES
+from expertnav.core.worlds import World
+
+
+class Renderer:
+    """Draws env k of a BatchSim at ``px_per_m`` pixels per metre (y up)."""
+
+    def __init__(self, world: World, px_per_m: float = 40.0):
+        self.world = world
+        self.s = px_per_m
+        self.w, self.h = int(world.size[0] * px_per_m), int(world.size[1] * px_per_m)
+        self._window = None
+
+    def _p(self, x, y):
+        return (float(x) * self.s, self.h - float(y) * self.s)
+
+    def draw(self, sim, k: int = 0, trail: Optional[np.ndarray] = None) -> np.ndarray:
+        """An (H, W, 3) uint8 frame of env k."""
+        img = Image.new("RGB", (self.w, self.h), (250, 250, 250))
+        d = ImageDraw.Draw(img)
+        prims = sim.primitives(k)
+        x, y, yaw = sim.pose[k]
+        ang = yaw + BEAM_ANGLES
+        for r, a in zip(sim.scan[k][::2], ang[::2]):  # every other ray keeps the frame readable
+            d.line([self._p(x, y), self._p(x + r * np.cos(a), y + r * np.sin(a))], fill=(255, 190, 190), width=1)
+        for s, sid in zip(prims.segs, prims.shape):
+            d.line([self._p(s[0], s[1]), self._p(s[2], s[3])], fill=(60, 60, 60), width=3)
+        for cx, cy, rad in prims.circles:
+            d.ellipse([self._p(cx - rad, cy + rad), self._p(cx + rad, cy - rad)], fill=(120, 120, 120))
+        if trail is not None and len(trail) > 1:
+            d.line([self._p(*p) for p in trail], fill=(40, 110, 220), width=2)
+        gx, gy = sim.goal[k]
+        g = 0.3
+        d.ellipse([self._p(gx - g, gy + g), self._p(gx + g, gy - g)], outline=(20, 160, 60), width=3)
+        r = ROBOT_RADIUS
+        d.ellipse([self._p(x - r, y + r), self._p(x + r, y - r)], fill=(40, 110, 220))
+        d.line([self._p(x, y), self._p(x + r * np.cos(yaw), y + r * np.sin(yaw))], fill=(255, 255, 255), width=3)
+        return np.asarray(img)
+
+    def show(self, frame: np.ndarray) -> None:
+        """Show a frame in a pygame window (needs a display, or SDL_VIDEODRIVER=dummy)."""
+        import pygame
+
+        if self._window is None:
+            if not os.environ.get("DISPLAY") and not os.environ.get("SDL_VIDEODRIVER") and os.name != "nt":
+                raise RuntimeError("render_mode='human' needs a display (set DISPLAY), or use 'rgb_array'")
+            pygame.init()
+            self._window = pygame.display.set_mode((frame.shape[1], frame.shape[0]))
+            pygame.display.set_caption(f"expertnav: {self.world.name}")
+        surf = pygame.surfarray.make_surface(np.transpose(frame, (1, 0, 2)))
+        self._window.blit(surf, (0, 0))
+        pygame.event.pump()
+        pygame.display.flip()
+
+    def close(self) -> None:
+        if self._window is not None:
+            import pygame
+
+            pygame.display.quit()
+            self._window = None

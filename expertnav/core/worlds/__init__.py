@@ -1,0 +1,326 @@
+"""Worlds described in YAML, one file per scenario (IR-SIM style).
+
+A world file (every key and default: docs/worlds.md)::
+
+    name: training_arena
+    description: free text        # optional, ignored
+    size: [12.0, 12.0]            # metres; the map spans [0, W] x [0, H]
+    boundary: {thickness: 0.2, height: 2.0}   # optional walls around the edge
+    obstacles:                    # static, each with a height (m, default 2.0) and an optional unique name
+      - {type: wall, from: [x, y], to: [x, y], thickness: 0.15}
+      - {type: segment, from: [x, y], to: [x, y]}
+      - {type: box, center: [x, y], size: [w, h], yaw: 0.0}
+      - {type: circle, center: [x, y], radius: 0.3}
+      - {type: polygon, points: [[x, y], ...]}      # convex or concave, not collinear
+    movers:                       # relocated to random free places at every episode reset
+      - {type: box, size: [0.5, 0.5], height: 0.5, count: 4}
+      - {type: circle, radius: 0.25, height: 0.5, count: 1}
+    spawn:
+      regions: [[xmin, ymin, xmax, ymax], ...]      # inside the map; default: the whole map
+      clearance: 0.6              # min distance of start and goal to any obstacle, m
+      goal_distance: [1.5, 6.0]   # start-goal distance range, m
+    start: [x, y, yaw]            # optional fixed start (scenarios), >= 0.25 m from obstacles
+    goal: [x, y]                  # optional fixed goal (scenarios), >= 0.25 m from obstacles
+
+``load_world(name_or_path)`` validates the file and raises :class:`WorldError`, one line naming
+the file, the key and what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any, Optional
+
+import yaml
+
+from expertnav.core.constants import ROBOT_RADIUS
+from expertnav.core.geometry import clearance, obstacles_to_primitives
+from expertnav.core.shapes import DEFAULT_HEIGHT, Mover, Obstacle  # noqa: F401  (re-exported: worlds are made of them)
+
+WORLDS_DIR = Path(__file__).parent
+SHAPES = ("wall", "segment", "box", "circle", "polygon")
+
+
+class WorldError(ValueError):
+    """A world file that does not match the schema."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Spawn:
+    regions: Optional[tuple[tuple[float, float, float, float], ...]] = None
+    clearance: float = 0.6
+    goal_distance: tuple[float, float] = (1.5, 6.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class World:
+    name: str
+    size: tuple[float, float]
+    obstacles: tuple[Obstacle, ...]
+    movers: tuple[Mover, ...] = ()
+    spawn: Spawn = Spawn()
+    start: Optional[tuple[float, float, float]] = None
+    goal: Optional[tuple[float, float]] = None
+    source: str = "<memory>"
+
+    @property
+    def regions(self) -> tuple[tuple[float, float, float, float], ...]:
+        return self.spawn.regions or ((0.0, 0.0, float(self.size[0]), float(self.size[1])),)
+
+    def with_obstacles(self, extra: tuple[Obstacle, ...]) -> "World":
+        """A copy with ``extra`` static obstacles and no movers (e.g. a recorded cube layout)."""
+        return dataclasses.replace(self, obstacles=self.obstacles + tuple(extra), movers=())
+
+
+# ---------------------------------------------------------------------------------------------
+# loading and validation
+
+
+def _num(v: Any, where: str, positive: bool = False, nonneg: bool = False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise WorldError(f"{where}: expected a finite number, got {v!r}")
+    if positive and v <= 0:
+        raise WorldError(f"{where}: expected a positive number, got {v!r}")
+    if nonneg and v < 0:
+        raise WorldError(f"{where}: expected a number >= 0, got {v!r}")
+    return float(v)
+
+
+def _vec(v: Any, n: int, where: str, **kw) -> tuple[float, ...]:
+    if not isinstance(v, (list, tuple)) or len(v) != n:
+        raise WorldError(f"{where}: expected a list of {n} numbers, got {v!r}")
+    return tuple(_num(x, f"{where}[{i}]", **kw) for i, x in enumerate(v))
+
+
+def _keys(d: Any, allowed: set, required: set, where: str) -> None:
+    if not isinstance(d, dict):
+        raise WorldError(f"{where}: expected a mapping, got {d!r}")
+    unknown = set(d) - allowed
+    if unknown:
+        raise WorldError(f"{where}: unknown key(s) {sorted(unknown)}; expected some of {sorted(allowed)}")
+    missing = required - set(d)
+    if missing:
+        raise WorldError(f"{where}: missing key(s) {sorted(missing)}")
+
+
+_OBSTACLE_KEYS = {
+    "wall": ({"from", "to"}, {"thickness"}),
+    "segment": ({"from", "to"}, set()),
+    "box": ({"center", "size"}, {"yaw"}),
+    "circle": ({"center", "radius"}, set()),
+    "polygon": ({"points"}, set()),
+}
+
+
+def _obstacle(d: Any, where: str) -> Obstacle:
+    if not isinstance(d, dict) or "type" not in d:
+        raise WorldError(f"{where}: expected a mapping with a 'type' (one of {list(SHAPES)})")
+    t = d["type"]
+    if not isinstance(t, str) or t not in _OBSTACLE_KEYS:
+        raise WorldError(f"{where}.type: expected one of {list(SHAPES)}, got {t!r}")
+    req, opt = _OBSTACLE_KEYS[t]
+    _keys(d, req | opt | {"type", "height", "name"}, req, where)
+    h = _num(d.get("height", DEFAULT_HEIGHT), f"{where}.height", positive=True)
+    if t in ("wall", "segment"):
+        a, b = _vec(d["from"], 2, f"{where}.from"), _vec(d["to"], 2, f"{where}.to")
+        if a == b:
+            raise WorldError(f"{where}: 'from' and 'to' are the same point")
+        th = _num(d.get("thickness", 0.15 if t == "wall" else 0.0), f"{where}.thickness", nonneg=True)
+        return Obstacle(type=t, height=h, start=a, end=b, thickness=th)
+    if t == "box":
+        return Obstacle(type=t, height=h, center=_vec(d["center"], 2, f"{where}.center"),
+                        size=_vec(d["size"], 2, f"{where}.size", positive=True),
+                        yaw=_num(d.get("yaw", 0.0), f"{where}.yaw"))
+    if t == "circle":
+        return Obstacle(type=t, height=h, center=_vec(d["center"], 2, f"{where}.center"),
+                        radius=_num(d["radius"], f"{where}.radius", positive=True))
+    pts = d["points"]
+    if not isinstance(pts, list) or len(pts) < 3:
+        raise WorldError(f"{where}.points: expected a list of at least 3 [x, y] points")
+    points = tuple(_vec(p, 2, f"{where}.points[{i}]") for i, p in enumerate(pts))
+    _check_polygon(points, f"{where}.points")
+    return Obstacle(type=t, height=h, points=points)
+
+
+def _check_polygon(points: tuple[tuple[float, ...], ...], where: str) -> None:
+    """Refuse an outline of fewer than 3 distinct points or of zero area: every point on one line.
+    (A self-crossing outline encloses area, even where its signed areas cancel.)"""
+    if len(set(points)) < 3:
+        raise WorldError(f"{where}: expected at least 3 distinct points, got {len(set(points))}")
+    x0, y0 = points[0]
+    far = max(points, key=lambda p: math.hypot(p[0] - x0, p[1] - y0))
+    dx, dy = far[0] - x0, far[1] - y0
+    if all(abs(dx * (p[1] - y0) - dy * (p[0] - x0)) <= 1e-9 * (dx * dx + dy * dy) for p in points):
+        raise WorldError(f"{where}: the polygon encloses zero area (its points are collinear)")
+
+
+def _mover(d: Any, where: str) -> Mover:
+    _keys(d, {"type", "size", "radius", "height", "count"}, {"type"}, where)
+    t = d["type"]
+    if not isinstance(t, str) or t not in ("box", "circle"):
+        raise WorldError(f"{where}.type: expected 'box' or 'circle', got {t!r}")
+    wrong = "radius" if t == "box" else "size"
+    if wrong in d:
+        right = "size" if t == "box" else "radius"
+        raise WorldError(f"{where}.{wrong}: a {t} mover has no {wrong}; give its {right}")
+    count = d.get("count", 1)
+    if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+        raise WorldError(f"{where}.count: expected an integer >= 0, got {count!r}")
+    return Mover(type=t, size=_vec(d.get("size", [0.5, 0.5]), 2, f"{where}.size", positive=True),
+                 radius=_num(d.get("radius", 0.25), f"{where}.radius", positive=True),
+                 height=_num(d.get("height", 0.5), f"{where}.height", positive=True), count=count)
+
+
+def parse_world(data: Any, source: str = "<memory>") -> World:
+    """Validate a world mapping (as read from YAML) and build a :class:`World`."""
+    w = source
+    _keys(data, {"name", "size", "boundary", "obstacles", "movers", "spawn", "start", "goal", "description"},
+          {"name", "size"}, w)
+    if not isinstance(data["name"], str):
+        raise WorldError(f"{w}: name: expected a string")
+    size = _vec(data["size"], 2, f"{w}: size", positive=True)
+    obstacles = []
+    if data.get("boundary") is not None:
+        b = data["boundary"]
+        _keys(b, {"thickness", "height"}, set(), f"{w}: boundary")
+        th = _num(b.get("thickness", 0.2), f"{w}: boundary.thickness", positive=True)
+        h = _num(b.get("height", DEFAULT_HEIGHT), f"{w}: boundary.height", positive=True)
+        W, H = size
+        for a, c in (((0, 0), (W, 0)), ((W, 0), (W, H)), ((W, H), (0, H)), ((0, H), (0, 0))):
+            obstacles.append(Obstacle(type="wall", height=h, start=a, end=c, thickness=th))
+    obs_list = data.get("obstacles", []) or []
+    if not isinstance(obs_list, list):
+        raise WorldError(f"{w}: obstacles: expected a list")
+    obstacles += [_obstacle(o, f"{w}: obstacles[{i}]") for i, o in enumerate(obs_list)]
+    _check_names(obs_list, w)
+    mv = data.get("movers", []) or []
+    if not isinstance(mv, list):
+        raise WorldError(f"{w}: movers: expected a list")
+    movers = tuple(_mover(m, f"{w}: movers[{i}]") for i, m in enumerate(mv))
+    sp = data.get("spawn", {}) or {}
+    _keys(sp, {"regions", "clearance", "goal_distance"}, set(), f"{w}: spawn")
+    regions = None
+    if sp.get("regions") is not None:
+        if not isinstance(sp["regions"], list) or not sp["regions"]:
+            raise WorldError(f"{w}: spawn.regions: expected a non-empty list of [xmin, ymin, xmax, ymax]")
+        regions = tuple(_vec(r, 4, f"{w}: spawn.regions[{i}]") for i, r in enumerate(sp["regions"]))
+        for i, r in enumerate(regions):
+            if r[2] <= r[0] or r[3] <= r[1]:
+                raise WorldError(f"{w}: spawn.regions[{i}]: expected xmin < xmax and ymin < ymax")
+            if r[0] < 0 or r[1] < 0 or r[2] > size[0] or r[3] > size[1]:
+                raise WorldError(f"{w}: spawn.regions[{i}]: {list(r)} is not inside the map "
+                                 f"[0, {size[0]:g}] x [0, {size[1]:g}]")
+    gd = _vec(sp.get("goal_distance", [1.5, 6.0]), 2, f"{w}: spawn.goal_distance", nonneg=True)
+    if gd[1] < gd[0]:
+        raise WorldError(f"{w}: spawn.goal_distance: expected [min, max] with min <= max")
+    spawn = Spawn(regions=regions, clearance=_num(sp.get("clearance", 0.6), f"{w}: spawn.clearance", nonneg=True),
+                  goal_distance=gd)
+    start = _vec(data["start"], 3, f"{w}: start") if data.get("start") is not None else None
+    goal = _vec(data["goal"], 2, f"{w}: goal") if data.get("goal") is not None else None
+    for key, point in (("start", start), ("goal", goal)):
+        if point is not None:
+            _check_free(point[:2], size, obstacles, f"{w}: {key}")
+    return World(name=data["name"], size=size, obstacles=tuple(obstacles), movers=movers, spawn=spawn,
+                 start=start, goal=goal, source=source)
+
+
+def _check_names(obs_list: list, w: str) -> None:
+    """Obstacle names are optional strings, each used once."""
+    seen: dict[str, int] = {}
+    for i, o in enumerate(obs_list):
+        if "name" not in o:
+            continue
+        name = o["name"]
+        if not isinstance(name, str):
+            raise WorldError(f"{w}: obstacles[{i}].name: expected a string, got {name!r}")
+        if name in seen:
+            raise WorldError(f"{w}: obstacles[{i}].name: {name!r} is already the name of obstacles[{seen[name]}]")
+        seen[name] = i
+
+
+def _check_free(p: tuple[float, ...], size: tuple[float, ...], obstacles: list, where: str) -> None:
+    """A fixed start or goal lies in the map, at least the robot radius from every static obstacle."""
+    x, y = p
+    if not (0 <= x <= size[0] and 0 <= y <= size[1]):
+        raise WorldError(f"{where}: ({x:g}, {y:g}) is outside the map [0, {size[0]:g}] x [0, {size[1]:g}]")
+    c = float(clearance([x, y], obstacles_to_primitives(obstacles))[0])
+    if c < ROBOT_RADIUS:
+        what = "inside an obstacle" if c == 0 else f"{c:.3f} m from an obstacle"
+        raise WorldError(f"{where}: ({x:g}, {y:g}) is {what}; the robot (radius {ROBOT_RADIUS} m) needs "
+                         f"at least {ROBOT_RADIUS} m")
+
+
+def world_path(name_or_path: str | Path) -> Path:
+    """Resolve a bundled world name ('training_arena', 'scenarios/corner_left') or a file path."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") and p.exists():
+        return p
+    cand = WORLDS_DIR / f"{name_or_path}.yaml"
+    if cand.exists():
+        return cand
+    raise WorldError(f"no world named {str(name_or_path)!r}: not a file, and not one of {list_worlds()}")
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that refuses a mapping with a repeated key (SafeLoader keeps the last one)."""
+
+
+def _unique_mapping(loader: _UniqueKeyLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen = set()
+    for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue  # '<<' merges may be overridden by the mapping's own keys
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            dup = key in seen
+        except TypeError:  # an unhashable key: SafeLoader reports it
+            continue
+        if dup:
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+        seen.add(key)
+    return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+
+
+def _yaml_message(e: yaml.YAMLError) -> str:
+    """A YAML error on one line: the problem and where it is."""
+    mark = getattr(e, "problem_mark", None)
+    problem = getattr(e, "problem", None)
+    if problem is None or mark is None:
+        return " ".join(str(e).split())
+    context = getattr(e, "context", None)
+    return f"{problem}{f' ({context})' if context else ''} at line {mark.line + 1}, column {mark.column + 1}"
+
+
+def read_world_yaml(path: Path) -> Any:
+    """The mapping of a world file; WorldError (one line, naming the file) when it cannot be read,
+    is not UTF-8, is not YAML or repeats a key."""
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as e:
+        raise WorldError(f"{path}: cannot read the world file: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise WorldError(f"{path}: not UTF-8 text (byte {e.start}: {e.reason})") from None
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)
+    except yaml.YAMLError as e:
+        raise WorldError(f"{path}: not valid YAML: {_yaml_message(e)}") from None
+
+
+def load_world(name_or_path: str | Path) -> World:
+    """Load and validate a world by bundled name or path."""
+    path = world_path(name_or_path)
+    return parse_world(read_world_yaml(path), source=str(path))
+
+
+def list_worlds() -> list[str]:
+    """Names of the bundled worlds, scenarios included ('scenarios/...')."""
+    return sorted(str(p.relative_to(WORLDS_DIR).with_suffix("")) for p in WORLDS_DIR.rglob("*.yaml"))
+
+
+def scenario_names() -> list[str]:
+    return [n for n in list_worlds() if n.startswith("scenarios/")]

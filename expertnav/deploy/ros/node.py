@@ -1,0 +1,219 @@
+"""The ROS 1 node: messages in and out of a :class:`~expertnav.deploy.ros.controller.Controller`.
+
+``expertnav ros run --policy P`` (P: an ``.onnx`` file from ``expertnav export``, a ``.pt``
+checkpoint or a run folder) calls :func:`run_node`. Topics (private parameters rename them):
+
+========================== ============================= ===========================
+``~scan_topic``            ``/scan``                     sensor_msgs/LaserScan, in
+``~odom_topic``            ``/odom``                     nav_msgs/Odometry, in
+``~goal_topic``            ``/move_base_simple/goal``    geometry_msgs/PoseStamped, in
+``~cmd_topic``             ``/cmd_vel``                  geometry_msgs/Twist, out at ``rate`` Hz (*)
+``~goal_reached_topic``    ``/expertnav/goal_reached``   std_msgs/Bool, out every tick (latched)
+``~status_topic``          ``/expertnav/status``         std_msgs/String, out on change (latched)
+========================== ============================= ===========================
+
+(*) while driving; after a stop, zeros for ``STOP_HOLD_S`` = 1 s, then nothing until it drives
+again, so that teleop can take over while the node is idle, stale or refused.
+
+The scan frame is taken as the robot's base frame, turned by ``~scan_yaw_offset`` (rad, default
+0; pi for a lidar facing backwards), and the goal must be in the odometry frame (no tf lookups).
+``~over_range_is_free`` (default false) reads finite ranges above ``range_max`` as no return
+instead of invalid (see :mod:`expertnav.deploy.runtime`). The command is zero when inputs are stale
+(older than ``stale_s``), when there is no goal or it is reached, when an obstacle is closer than
+the collision threshold, and when the runtime refuses the inputs; see
+:mod:`expertnav.deploy.ros.controller`. On shutdown (Ctrl-C, SIGTERM, rosnode kill) a zero Twist is sent.
+
+rospy is Debian's (system Python); :func:`expertnav.deploy.ros.import_rospy` makes it importable from
+the venv. Run a master first (``roscore``, or ``rosmaster --core``) and set ``ROS_MASTER_URI``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import warnings
+from typing import Any, Optional
+
+from expertnav.core.constants import DT
+from expertnav.deploy.ros.controller import ControlOutput, Controller
+
+
+# ----------------------------------------------------------------------------- conversions
+def yaw_from_quaternion(q: Any) -> float:
+    """Heading (rad) of a quaternion with fields x, y, z, w (rotation about z).
+
+    The formula holds for any non-zero length (w^2 + x^2 - y^2 - z^2 in place of 1 - 2(y^2 + z^2)),
+    so a slightly unnormalised quaternion gives its true heading; a zero or non-finite one raises
+    ValueError (the node then stops: an odometry that gives no heading is no odometry)."""
+    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    n2 = x * x + y * y + z * z + w * w
+    if not (math.isfinite(n2) and n2 > 1e-12):
+        raise ValueError(f"odometry orientation is not a rotation: quaternion (x, y, z, w) = {(x, y, z, w)}")
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+
+
+def scan_fields(msg: Any, yaw_offset: float = 0.0) -> dict:
+    """LaserScan -> keyword arguments of :meth:`Controller.update_scan`. ``yaw_offset`` (rad) is
+    the lidar's heading in the robot frame (``~scan_yaw_offset``: pi for a lidar mounted facing
+    backwards); it is added to the message's angles."""
+    return dict(ranges=msg.ranges, angle_min=msg.angle_min + yaw_offset, angle_increment=msg.angle_increment,
+                angle_max=msg.angle_max + yaw_offset, range_min=msg.range_min, range_max=msg.range_max)
+
+
+def odom_fields(msg: Any) -> dict:
+    """Odometry -> keyword arguments of :meth:`Controller.update_odom` (x, y, yaw, frame)."""
+    p = msg.pose.pose
+    return dict(x=p.position.x, y=p.position.y, yaw=yaw_from_quaternion(p.orientation), frame=msg.header.frame_id)
+
+
+def goal_fields(msg: Any) -> dict:
+    """PoseStamped -> keyword arguments of :meth:`Controller.set_goal` (x, y, frame)."""
+    return dict(x=msg.pose.position.x, y=msg.pose.position.y, frame=msg.header.frame_id)
+
+
+# ----------------------------------------------------------------------------- the node
+STOP_HOLD_S = 1.0  #: after a stop, zero commands are sent for this long (s), then none until driving again
+
+
+class StopGate:
+    """Which ticks publish their command: every driving tick, and the first ``hold_ticks`` of each
+    stretch of stops. Then the node goes quiet, so that teleop (or a twist_mux input of lower
+    priority) can drive the robot while expertnav is idle, stale or refused."""
+
+    def __init__(self, hold_ticks: int) -> None:
+        self.hold_ticks = int(hold_ticks)
+        self._stopped_for = 0
+
+    def send(self, out: ControlOutput) -> bool:
+        if not out.stopped:
+            self._stopped_for = 0
+            return True
+        self._stopped_for += 1
+        return self._stopped_for <= self.hold_ticks
+
+
+def _master_uri() -> str:
+    try:
+        import rosgraph
+
+        return rosgraph.get_master_uri()
+    except Exception:  # rosgraph comes with rospy; never let the error message fail
+        return os.environ.get("ROS_MASTER_URI", "http://localhost:11311")
+
+
+def _init_node(rospy: Any, node_name: str) -> None:
+    """``rospy.init_node``, whose failures become one-line errors. Without a master it waits (rospy
+    prints "Unable to register with master node") until Ctrl-C, and then raises ROSInitException:
+    that becomes ``rospy.ROSInterruptException`` (a KeyboardInterrupt) naming the master, any other
+    ROS error a RuntimeError."""
+    try:
+        rospy.init_node(node_name)
+    except rospy.ROSException as e:
+        master = _master_uri()
+        if rospy.is_shutdown():  # Ctrl-C (or SIGTERM) while waiting for the master
+            raise rospy.ROSInterruptException(
+                f"no ROS master answered at {master}; start one (roscore, or rosmaster --core) "
+                f"or point ROS_MASTER_URI at it") from None
+        raise RuntimeError(f"the ROS node did not start: {e} (ROS master: {master})") from None
+
+
+def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: str = "expertnav",
+             scan_yaw_offset: Optional[float] = None, over_range_free: Optional[bool] = None) -> None:
+    """Run the node until ROS shuts down. ``policy``: a path or an :class:`expertnav.deploy.runtime.Policy`.
+    ``scan_yaw_offset`` (rad) / ``over_range_free``: None reads the private parameters
+    ``~scan_yaw_offset`` (default 0) / ``~over_range_is_free`` (default false).
+
+    With no master it waits for one; Ctrl-C then raises ``rospy.ROSInterruptException`` (a
+    KeyboardInterrupt) naming the master URI (see :func:`_init_node`). A ``rate`` other than the
+    simulator's 1 / dt = 10 Hz is allowed with a warning: the policy was trained at 10 Hz."""
+    from expertnav.deploy.ros import import_rospy
+    from expertnav.deploy.runtime import Policy
+
+    if not rate > 0:
+        raise ValueError(f"rate must be > 0 Hz, got {rate}")
+    if abs(rate - 1.0 / DT) > 1e-9:
+        warnings.warn(f"rate {rate} Hz: the policy was trained at {1.0 / DT:g} Hz (dt = {DT} s); its "
+                      "commands assume that step", stacklevel=2)
+    rospy = import_rospy()
+    from geometry_msgs.msg import PoseStamped, Twist
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import LaserScan
+    from std_msgs.msg import Bool, String
+
+    pol = policy if isinstance(policy, Policy) else Policy(policy)
+    _init_node(rospy, node_name)
+    name = {k: rospy.get_param(f"~{k}_topic", d) for k, d in (
+        ("scan", "/scan"), ("odom", "/odom"), ("goal", "/move_base_simple/goal"), ("cmd", "/cmd_vel"),
+        ("goal_reached", "/expertnav/goal_reached"), ("status", "/expertnav/status"))}
+    yaw_offset = float(rospy.get_param("~scan_yaw_offset", 0.0) if scan_yaw_offset is None else scan_yaw_offset)
+    if not math.isfinite(yaw_offset):
+        raise ValueError(f"scan_yaw_offset must be a finite angle in rad, got {yaw_offset}")
+    if over_range_free is None:
+        over_range_free = bool(rospy.get_param("~over_range_is_free", False))
+    ctrl = Controller(pol, stale_s=stale_s, over_range_free=over_range_free)
+    rospy.loginfo("expertnav: scan yaw offset %.4f rad, over-range readings %s", yaw_offset,
+                  "free (no return)" if over_range_free else "invalid")
+
+    pub_cmd = rospy.Publisher(name["cmd"], Twist, queue_size=1)
+    pub_reached = rospy.Publisher(name["goal_reached"], Bool, queue_size=1, latch=True)
+    pub_status = rospy.Publisher(name["status"], String, queue_size=1, latch=True)
+
+    def stop_robot() -> None:
+        # rospy closes every publisher before is_shutdown() turns true, so a zero sent after the
+        # loop is dropped; shutdown hooks run before that. The pause lets it leave the socket.
+        pub_cmd.publish(Twist())
+        time.sleep(0.2)
+
+    rospy.on_shutdown(stop_robot)
+
+    def on_scan(msg):
+        ctrl.update_scan(**scan_fields(msg, yaw_offset))
+
+    def on_odom(msg):
+        try:
+            ctrl.update_odom(**odom_fields(msg))
+        except ValueError as e:  # no heading: drop the message, so the odometry goes stale and the robot stops
+            rospy.logwarn_throttle(5.0, f"expertnav: odometry dropped: {e}")
+
+    def on_goal(msg):
+        g = goal_fields(msg)
+        ctrl.set_goal(**g)
+        rospy.loginfo("expertnav: new goal (%.2f, %.2f) in frame %r", g["x"], g["y"], g["frame"])
+
+    rospy.Subscriber(name["scan"], LaserScan, on_scan, queue_size=1)
+    rospy.Subscriber(name["odom"], Odometry, on_odom, queue_size=1)
+    rospy.Subscriber(name["goal"], PoseStamped, on_goal, queue_size=1)
+    rospy.loginfo("expertnav: policy %s (%s), %.1f Hz, stale after %.2f s", pol.path, pol.backend, rate, stale_s)
+
+    gate = StopGate(hold_ticks=max(1, int(round(rate * STOP_HOLD_S))))
+
+    def publish(out: ControlOutput) -> None:
+        if gate.send(out):
+            t = Twist()
+            t.linear.x, t.angular.z = out.v, out.w
+            pub_cmd.publish(t)
+        pub_reached.publish(Bool(data=out.goal_reached))
+
+    last_status = None
+    r = rospy.Rate(rate, reset=True)  # sim time jumping back (a Gazebo reset) must not end the node
+    try:
+        while not rospy.is_shutdown():
+            try:
+                out = ctrl.step()
+            except Exception as e:  # a broken policy must stop the robot, not leave the last command
+                out = ControlOutput(0.0, 0.0, False, "error", repr(e))
+            publish(out)
+            if out.status != last_status:
+                pub_status.publish(String(data=out.status if not out.detail else f"{out.status} ({out.detail})"))
+                rospy.loginfo("expertnav: %s %s", out.status, out.detail)
+                last_status = out.status
+            try:
+                r.sleep()
+            except rospy.ROSInterruptException:
+                break
+    finally:
+        try:  # the loop's other exits (an exception); at shutdown stop_robot has sent it already
+            pub_cmd.publish(Twist())
+        except Exception:  # the publisher may already be closed at shutdown
+            pass

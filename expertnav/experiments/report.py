@@ -1,0 +1,249 @@
+"""Markdown reports: the main job's (``make run``) and the paper comparison's (``reproduce``)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Iterable, Optional, Sequence
+
+import numpy as np
+
+from expertnav.experiments.paper import DDPG_METHODS, METHODS, TABLE3, TABLE4, TABLE5
+
+T4_ROWS = [("Mean v_delta", "v_delta_mean"), ("S.D. v_delta", "v_delta_sd"), ("Mean w_delta", "w_delta_mean"),
+           ("S.D. w_delta", "w_delta_sd"), ("MAE v (m/s)", "mae_v"), ("MAE abs w (rad/s)", "mae_abs_w")]
+#: the paper's rows, and (not in the paper) step_delta and L2 over the successful episodes only: a
+#: policy that crashes early scores a small step_delta and L2 over all episodes
+T5_ROWS = [("Mean step_delta", "step_delta_mean"), ("S.D. step_delta", "step_delta_sd"),
+           ("Mean step_delta, successes only", "step_delta_success_mean"),
+           ("Mean r_ep", "r_ep_mean"), ("S.D. r_ep", "r_ep_sd"), ("Mean v", "v_mean"), ("S.D. v", "v_sd"),
+           ("Mean abs w", "w_mean"), ("S.D. abs w", "w_sd"), ("Mean L2", "l2_mean"), ("S.D. L2", "l2_sd"),
+           ("Mean L2, successes only", "l2_success_mean"),
+           ("Sum L2", "l2_total"), ("success", "success"), ("collision", "collision"), ("timeout", "timeout")]
+
+
+def _load(path: Path) -> Optional[dict]:
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def _pm(values: Sequence[float], digits: int = 2) -> str:
+    vals = [v for v in values if v is not None]
+    if not vals:
+        return "-"
+    if len(vals) == 1:
+        return f"{vals[0]:.{digits}f}"
+    return f"{np.mean(vals):.{digits}f} ± {np.std(vals):.{digits}f}"
+
+
+def _num(x: Optional[float], digits: int = 2) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def _same_or_pm(values: Sequence[Optional[float]], digits: int = 2) -> str:
+    """One value when all are the same (the expert's row of every run of a comparison), else mean ± S.D."""
+    vals = [v for v in values if v is not None]
+    if vals and np.ptp(vals) <= 1e-9 * max(1.0, float(np.max(np.abs(vals)))):
+        return f"{vals[0]:.{digits}f}"
+    return _pm(vals, digits)
+
+
+def _with_paper(ours: str, paper: Optional[float]) -> str:
+    return ours + (f" (paper {paper:.2f})" if paper is not None else "")
+
+
+def _stored_train(runs: Iterable[Path], key: str, none: str) -> str:
+    """The stored ``train.<key>`` of ``runs``: 'N', 'N1/N2' when they differ, ``none`` when no run
+    has a config."""
+    from expertnav.core.rundir import stored_config
+
+    ns = {((stored_config(r) or {}).get("train") or {}).get(key) for r in runs} - {None}
+    return "/".join(str(n) for n in sorted(ns)) if ns else none
+
+
+def _eval_pairs(runs: Iterable[Path]) -> str:
+    """'N' fixed evaluation pairs of ``runs`` (their stored ``train.eval_episodes``), 'N1/N2' when they
+    differ, 'the' when no run has a config."""
+    return _stored_train(runs, "eval_episodes", "the")
+
+
+def _t5(row: dict) -> dict:
+    """Our table5.json 'policy' row under the paper's key names."""
+    out = dict(row)
+    for ours, paper in (("abs_w_mean", "w_mean"), ("abs_w_sd", "w_sd")):
+        if ours in row and paper not in row:
+            out[paper] = row[ours]
+    return out
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _coefficients_table(demos: Path) -> str:
+    import yaml
+
+    c = yaml.safe_load((demos / "coefficients.yaml").read_text())
+    rows = [[k, f"{c['ratio_mean'][k]:.4f}", f"{c['least_squares'][k]:.4f}", f"{TABLE3[k]:.4f}"]
+            for k in ("o_v", "o_w", "phi_v", "phi_w")]
+    return (f"Fitted on {c.get('files', '?')} files, {c['samples']} samples (paper: 160 files, 6448 samples; "
+            f"a human expert, ours is the scripted expert).\n\n"
+            + _table(["coefficient", "ratio mean (eqs 6-9, used)", "least squares", "paper Table 3"], rows))
+
+
+def _final_eval(run: Path) -> Optional[dict]:
+    done = _load(run / "done.json")
+    return done.get("final_eval") if done else None
+
+
+def _runs_for(out: Path, method: str, seeds: int) -> list[Path]:
+    return [out / "runs" / method / f"seed_{s}" for s in range(seeds) if (out / "runs" / method / f"seed_{s}").exists()]
+
+
+def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> Path:
+    """DIR/report.md for `expertnav reproduce`: Tables 4-5 over seeds beside the paper's, figures."""
+    from expertnav.experiments.figures import plot_learning_curves, plot_q_curves
+
+    out = Path(out)
+    labels = {**{k: v[0] for k, v in METHODS.items()}, **{k: v[0] for k, v in DDPG_METHODS.items()}}
+    runs = {m: _runs_for(out, m, seeds) for m in methods}
+    runs = {m: r for m, r in runs.items() if r}
+    named = {labels.get(m, m): r for m, r in runs.items()}
+    figs = {}
+    peer = _load(out / "sb3_peer" / "result.json")
+    baseline = {}
+    gtg = _load(out / "go_to_goal.json")
+    if gtg:
+        baseline["go-to-goal"] = gtg["success"]
+    if named:
+        figs["learning"] = plot_learning_curves(named, out / "learning_curves.png", baseline=baseline or None)
+        figs["q_wall"] = plot_q_curves(named, out / "fig6_fig7_q_wall.png", x="wall")
+        figs["q_step"] = plot_q_curves(named, out / "fig6_fig7_q_steps.png", x="step")
+    steps = _stored_train((r for rs in runs.values() for r in rs), "steps", "?")
+    md = ["# expertnav: the paper's comparison\n",
+          f"{seeds} seed(s) per method, {steps} env steps each (their train.steps); mean ± S.D. over seeds. "
+          f"Paper numbers from Cimurs & Merchán-Cruz "
+          f"(Sensors 2022), Tables 3-5. r1 and r2 are *candidates* for the paper's refs [38], [39] (SPEC).\n",
+          "## Expert feature coefficients (Table 3)\n", _coefficients_table(demos), ""]
+    # success rates
+    rows = []
+    for m, rs in runs.items():
+        ev = [_final_eval(r) for r in rs]
+        ev = [e for e in ev if e]
+        rows.append([labels.get(m, m), _pm([e["success"] for e in ev]), _pm([e["collision"] for e in ev]),
+                     _pm([e["timeout"] for e in ev]), str(len(ev))])
+    if gtg:
+        rows.append(["go-to-goal controller (no avoidance)", f"{gtg['success']:.2f}", f"{gtg['collision']:.2f}",
+                     f"{gtg['timeout']:.2f}", "-"])
+    if peer:
+        rows.append([f"SB3 TD3, hc_obs ({peer['steps']} steps)", f"{peer['success']:.2f}",
+                     f"{peer['collision']:.2f}", f"{peer['timeout']:.2f}", "1"])
+    pairs = _eval_pairs(r for rs in runs.values() for r in rs)
+    md += [f"## Goal reaching (training_arena, {pairs} fixed start/goal pairs 1.5-6 m apart)\n",
+           _table(["method", "success", "collision", "timeout", "seeds"], rows), ""]
+    # Table 4
+    t4 = {m: [_load(r / "eval" / "table4.json") for r in rs] for m, rs in runs.items()}
+    header = ["metric"] + [labels.get(m, m) for m in runs]
+    rows = []
+    for name, key in T4_ROWS:
+        row = [name]
+        for m in runs:
+            ours = _pm([t.get(key) for t in t4[m] if t])
+            paper = TABLE4.get(m.replace("ddpg_", ""), {}).get(key) if not m.startswith("ddpg_") else None
+            row.append(ours + (f" (paper {paper:.2f})" if paper is not None else ""))
+        rows.append(row)
+    md += ["## Table 4: action level, policy vs expert on every expert state\n",
+           "v_delta = v_policy - v_expert, w_delta = |w_policy| - |w_expert|.\n", _table(header, rows), ""]
+    # Table 5
+    t5_files = {m: [_load(r / "eval" / "table5.json") for r in rs if (r / "eval" / "table5.json").exists()]
+                for m, rs in runs.items()}
+    t5 = {m: [_t5(t["policy"]) for t in ts] for m, ts in t5_files.items()}
+    expert = [_t5(t["expert"]) for ts in t5_files.values() for t in ts if t.get("expert")]
+    if peer and peer.get("table5"):
+        t5["sb3_peer"] = [_t5(peer["table5"])]
+        header.append("SB3 TD3 hc_obs")
+    header.append("Expert (ours)")
+    rows = []
+    for name, key in T5_ROWS:
+        row = [name]
+        for m in t5:
+            row.append(_with_paper(_pm([t.get(key) for t in t5[m]]), TABLE5.get(m, {}).get(key)))
+        row.append(_with_paper(_same_or_pm([e.get(key) for e in expert]), TABLE5["expert"].get(key)))
+        rows.append(row)
+    md += ["## Table 5: trajectory level, from each expert file's start to its goal\n",
+           "L2 = sum over policy positions of the distance to the nearest expert position (m). The "
+           "successes-only rows (not in the paper) leave out the failed episodes: a collision ends early "
+           "(small step_delta and L2), a timeout runs 500 steps (large ones). Expert (ours): the "
+           "demonstrations themselves (v and |w| over their samples, r_ep of their transitions; the paper's "
+           "expert: mean v 0.59, mean |w| 0.52).\n",
+           _table(header, rows), ""]
+    md += ["## Figures\n"]
+    if figs:
+        md += ["Learning curves (success / collision / timeout on the fixed pairs, against updates and wall "
+               "time):\n", f"![learning curves]({figs['learning'].name})\n",
+               "Figures 6-7 (max and mean Q of every logged batch) against wall time and against steps:\n",
+               f"![Q vs wall]({figs['q_wall'].name})\n", f"![Q vs steps]({figs['q_step'].name})\n"]
+    for m, rs in runs.items():
+        for fig in ("fig4_trajectories.png", "fig5_scenarios.png"):
+            p = rs[0] / "eval" / fig
+            if p.exists():
+                md.append(f"{labels.get(m, m)}, seed 0: ![{fig}]({p.relative_to(out)})\n")
+    path = out / "report.md"
+    path.write_text("\n".join(md) + "\n")
+    return path
+
+
+def write_main_report(out: Path, run: Path, demos: Path, baseline: dict, wall: float) -> Path:
+    """OUT/report.md of the main job: the policy's goal-reaching rate beside go-to-goal, tables, plots."""
+    from expertnav.experiments.figures import plot_learning_curves, plot_q_curves
+
+    out, run = Path(out), Path(run)
+    ev = _final_eval(run) or {}
+    done = _load(run / "done.json") or {}
+    t4 = _load(run / "eval" / "table4.json") or {}
+    t5 = _load(run / "eval" / "table5.json") or {}
+    gen = _load(run / "eval" / "generalization.json") or {}
+    lc = plot_learning_curves({"ours w/ buffer": [run]}, out / "learning_curves.png",
+                              baseline={"go-to-goal": baseline["success"]})
+    q = plot_q_curves({"ours w/ buffer": [run]}, out / "q_curves.png", x="wall")
+    n = baseline.get("episodes", 100)
+    md = ["# expertnav: main job report\n",
+          f"This run of the pipeline took {wall / 60:.1f} min (earlier, interrupted runs of it not counted): "
+          f"scripted demonstrations in expert_hall, coefficient fit, "
+          f"TD3 'ours w/ buffer' trained {done.get('step', '?')} env steps / {done.get('updates', '?')} updates "
+          f"in {done.get('wall', 0) / 60:.1f} min, evaluation.\n",
+          "## Does it reach the goal?\n",
+          f"Deterministic policy on {n} fixed random start/goal pairs of training_arena, 1.5-6 m apart"
+          + (f" (the policy is the actor with the best success on {n} separate validation pairs, from step "
+             f"{ev.get('step')}; the last actor reached {done['last_eval']['success']:.0%})"
+             if ev.get("selected") and done.get("last_eval") else "") + ":\n",
+          _table(["controller", "success", "collision", "timeout"],
+                 [["**trained policy (ours w/ buffer)**", f"**{ev.get('success', float('nan')):.0%}**",
+                   f"{ev.get('collision', float('nan')):.0%}", f"{ev.get('timeout', float('nan')):.0%}"],
+                  ["go-to-goal controller (no obstacle avoidance)", f"{baseline['success']:.0%}",
+                   f"{baseline['collision']:.0%}", f"{baseline['timeout']:.0%}"]]), "",
+          f"![learning curves]({lc.name})\n",
+          "## Expert feature coefficients\n", _coefficients_table(demos), ""]
+    if t4:
+        md += ["## Table 4 (action level)\n",
+               _table(["metric", "ours", "paper (ours w/ buffer)"],
+                      [[n_, _num(t4.get(k), 3), _num(TABLE4["ours_w_buffer"].get(k))] for n_, k in T4_ROWS]), ""]
+    if t5:
+        p, e = _t5(t5["policy"]), _t5(t5.get("expert") or {})
+        md += ["## Table 5 (trajectory level, from each expert start to its goal in expert_hall)\n",
+               "The successes-only rows are not in the paper: they leave out the failed episodes, which move "
+               "step_delta and L2 either way (a collision ends early, a timeout runs 500 steps).\n",
+               _table(["metric", "ours", "expert (ours)", "paper (ours w/ buffer)", "paper (expert)"],
+                      [[n_, _num(p.get(k), 3), _num(e.get(k), 3), _num(TABLE5["ours_w_buffer"].get(k)),
+                        _num(TABLE5["expert"].get(k))] for n_, k in T5_ROWS]), ""]
+    if gen:
+        md += [f"## Generalization ({gen.get('world', 'unseen world')})\n",
+               "```\n" + json.dumps({k: v for k, v in gen.items() if not isinstance(v, list)}, indent=1) + "\n```\n"]
+    md += ["## Figures\n", f"![Q]({q.name})\n"]
+    for fig in ("fig4_trajectories.png", "fig5_scenarios.png"):
+        if (run / "eval" / fig).exists():
+            md.append(f"![{fig}]({(run / 'eval' / fig).relative_to(out)})\n")
+    path = out / "report.md"
+    path.write_text("\n".join(md) + "\n")
+    return path

@@ -1,6 +1,0 @@
-"""Batched 2-D/3-D lidar navigation simulator (NumPy core, optional Numba kernel)."""
-
-from expertnav.sim.core import BatchSim, StepResult, fixed_rows, unicycle, wrap_angle
-from expertnav.sim.lidar import bag_scan
-
-__all__ = ["BatchSim", "StepResult", "bag_scan", "fixed_rows", "unicycle", "wrap_angle"]

@@ -1,0 +1,82 @@
+"""The Markdown reports, on a hand-made comparison folder (no training)."""
+
+import json
+
+import yaml
+
+from expertnav.experiments.report import write_main_report, write_report
+
+T4 = {"v_delta_mean": 0.1, "v_delta_sd": 0.2, "w_delta_mean": 0.3, "w_delta_sd": 0.4, "mae_v": 0.5, "mae_w": 0.6,
+      "mae_abs_w": 0.7}
+POLICY = {"episodes": 10, "step_delta_mean": -40.0, "step_delta_sd": 10.0, "step_delta_success_mean": 12.5,
+          "r_ep_mean": 5.0, "r_ep_sd": 1.0, "v_mean": 0.7, "v_sd": 0.1, "abs_w_mean": 0.4, "abs_w_sd": 0.2,
+          "l2_mean": 3.0, "l2_sd": 1.0, "l2_success_mean": 8.25, "l2_total": 30.0, "success": 0.2, "collision": 0.8,
+          "timeout": 0.0}
+EXPERT = {"episodes": 10, "steps_mean": 60.0, "steps_sd": 5.0, "r_ep_mean": 91.5, "r_ep_sd": 3.0, "v_mean": 0.61,
+          "v_sd": 0.3, "abs_w_mean": 0.44, "abs_w_sd": 0.33}
+
+
+def _run(run, eval_episodes, policy=POLICY):
+    (run / "eval").mkdir(parents=True)
+    (run / "config.yaml").write_text(yaml.safe_dump({"train": {"eval_episodes": eval_episodes}}))
+    (run / "done.json").write_text(json.dumps({"step": 3000, "updates": 3000, "wall": 60.0,
+                                               "final_eval": {"success": 0.2, "collision": 0.8, "timeout": 0.0}}))
+    (run / "eval" / "table4.json").write_text(json.dumps(T4))
+    (run / "eval" / "table5.json").write_text(json.dumps({"policy": policy, "expert": EXPERT}))
+    recs = [{"kind": "train", "step": 500 * k, "updates": 500 * k, "wall": 10.0 * k, "q_mean": k, "q_max": 2 * k}
+            for k in range(1, 5)]
+    recs.append({"kind": "eval", "step": 2000, "updates": 2000, "wall": 40.0, "success": 0.2, "collision": 0.8,
+                 "timeout": 0.0})
+    (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    return run
+
+
+def _demos(d):
+    c = {k: 0.5 for k in ("o_v", "o_w", "phi_v", "phi_w")}
+    d.mkdir(parents=True)
+    (d / "coefficients.yaml").write_text(yaml.safe_dump({"ratio_mean": c, "least_squares": c, "samples": 600,
+                                                         "files": 10}))
+    return d
+
+
+def _row(text, name):
+    return next(line for line in text.splitlines() if line.startswith(f"| {name} |")).split(" | ")
+
+
+def test_comparison_report_states_its_pairs_and_the_experts_column(tmp_path):
+    out = tmp_path / "cmp"
+    _run(out / "runs" / "ours_w_buffer" / "seed_0", 20)
+    _run(out / "runs" / "hc_w_obs" / "seed_0", 20)
+    text = write_report(out, ["ours_w_buffer", "hc_w_obs"], 1, _demos(out / "demos")).read_text()
+    assert "20 fixed start/goal pairs" in text and "100 fixed" not in text
+    t5 = text[text.index("## Table 5"):text.index("## Figures")]
+    header = next(line for line in t5.splitlines() if line.startswith("| metric |"))
+    assert header.rstrip(" |").endswith("Expert (ours)")
+    assert _row(t5, "Mean v")[-1].startswith("0.61 (paper 0.59)")
+    assert _row(t5, "Mean r_ep")[-1].startswith("91.50")
+    assert _row(t5, "Mean step_delta")[-1].startswith("-")  # not a number the expert has
+    succ = _row(t5, "Mean step_delta, successes only")
+    assert succ[1] == "12.50" and succ[2] == "12.50"
+    assert _row(t5, "Mean L2, successes only")[1] == "8.25"
+
+
+def test_comparison_report_names_differing_pair_counts(tmp_path):
+    out = tmp_path / "cmp"
+    _run(out / "runs" / "ours_w_buffer" / "seed_0", 20)
+    _run(out / "runs" / "hc_w_obs" / "seed_0", 100)
+    text = write_report(out, ["ours_w_buffer", "hc_w_obs"], 1, _demos(out / "demos")).read_text()
+    assert "20/100 fixed start/goal pairs" in text
+
+
+def test_main_report_has_the_experts_column_and_successes_only_rows(tmp_path):
+    out = tmp_path / "main"
+    run = _run(out / "ours_w_buffer", 20, policy={**POLICY, "l2_success_mean": None})  # no success: None
+    base = {"success": 0.4, "collision": 0.6, "timeout": 0.0, "episodes": 20}
+    text = write_main_report(out, run, _demos(out / "demos"), base, wall=120.0).read_text()
+    t5 = text[text.index("## Table 5"):]
+    assert "| metric | ours | expert (ours) | paper (ours w/ buffer) | paper (expert) |" in t5
+    assert _row(t5, "Mean v")[1:] == ["0.700", "0.610", "0.78", "0.59 |"]
+    assert _row(t5, "Mean step_delta, successes only")[1] == "12.500"
+    assert _row(t5, "Mean L2, successes only")[1] == "-"
+    assert "20 fixed random start/goal pairs" in text
+

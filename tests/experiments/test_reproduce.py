@@ -1,0 +1,124 @@
+"""End-to-end checks of `expertnav reproduce` with a tiny budget, locally and on a local Ray."""
+
+import json
+
+import pytest
+
+from expertnav.core.config import ConfigError
+from expertnav.experiments.reproduce import method_config, reproduce
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory):
+    from expertnav.experiments.reproduce import ensure_demos
+
+    return ensure_demos(tmp_path_factory.mktemp("shared") / "demos", n=4)
+
+
+def _tiny(monkeypatch):
+    import expertnav.experiments.reproduce as rp
+
+    monkeypatch.setitem(rp.QUICK, "budget", 300)
+    monkeypatch.setitem(rp.QUICK, "eval_episodes", 3)
+    monkeypatch.setitem(rp.QUICK, "demos", 4)
+
+
+def test_method_configs_point_at_the_comparison(demos):
+    c = method_config("ours_w_buffer", demos, 1000, 2, 10)
+    assert c.reward.name == "expert" and c.reward.coefficients.endswith("coefficients.yaml")
+    assert c.buffer.e_batch == 2 and c.buffer.demos == str(demos) and c.train.seed == 2
+    c = method_config("hc_w_obs", demos, None, 0, 10)
+    assert c.reward.name == "hc_obs" and c.buffer.e_batch == 0 and c.buffer.h_batch == 42
+    c = method_config("ddpg_r2", demos, None, 0, 10)
+    assert c.agent.algo == "ddpg" and c.reward.name == "r2"
+    with pytest.raises(ValueError, match="unknown method"):
+        method_config("nope", demos, None, 0, 10)
+
+
+def test_local_reproduce_resumes_and_reports(tmp_path, demos, monkeypatch):
+    _tiny(monkeypatch)
+    out = tmp_path / "cmp"
+    (out / "demos").mkdir(parents=True)
+    for f in demos.iterdir():
+        (out / "demos" / f.name).write_bytes(f.read_bytes())
+    report = reproduce(out, seeds=1, quick=True, methods=["ours_w_buffer", "hc_w_obs"], workers=1)
+    text = report.read_text()
+    assert "Table 4" in text and "Table 5" in text and "Ours w/ buffer" in text and "H.C. w/ obs." in text
+    assert "(paper 0.20)" in text  # the paper's Table 4 number beside ours
+    assert "3 fixed start/goal pairs" in text  # the runs' train.eval_episodes, not a fixed 100
+    assert "1 seed(s) per method, 300 env steps each" in text  # the budget the numbers are of
+    for m in ("ours_w_buffer", "hc_w_obs"):
+        run = out / "runs" / m / "seed_0"
+        step = json.loads((run / "done.json").read_text())["step"]
+        assert 300 <= step < 300 + 16  # the budget, rounded up to whole steps of the 16 envs
+        t5 = json.loads((run / "eval" / "table5.json").read_text())
+        # both methods' r_ep with the comparison's own fit (a baseline's checkpoint has none), named
+        assert t5["coefficients_source"] == f"file {out / 'demos' / 'coefficients.yaml'}"
+    assert (out / "learning_curves.png").stat().st_size > 5000
+    # a finished run is not trained again; an evaluation cut short is done again
+    run = out / "runs" / "hc_w_obs" / "seed_0"
+    before = (run / "done.json").stat().st_mtime_ns
+    (run / "eval" / "summary.json").unlink()  # as if killed after table5.json
+    reproduce(out, seeds=1, quick=True, methods=["hc_w_obs"], workers=1)
+    assert (run / "done.json").stat().st_mtime_ns == before and (run / "eval" / "summary.json").exists()
+    # nor is it passed off as a run of another budget, before any work
+    with pytest.raises(ConfigError, match="differs from this job's in train.steps;"):
+        reproduce(out, seeds=1, budget=600, quick=True, methods=["ours_w_buffer", "hc_w_obs"], workers=1)
+    assert (run / "done.json").stat().st_mtime_ns == before
+
+
+def test_ensure_demos_completes_a_cut_collection_and_refuses_another_set(tmp_path, demos):
+    from expertnav.experiments.reproduce import ensure_demos
+
+    files = sorted(demos.glob("demo_*.json"))
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    (cut / "collecting.yaml").write_text((demos / "collected.yaml").read_text())
+    for f in files[:2]:  # a collection killed after two files
+        (cut / f.name).write_bytes(f.read_bytes())
+    ensure_demos(cut, n=4)
+    assert [f.read_bytes() for f in sorted(cut.glob("demo_*.json"))] == [f.read_bytes() for f in files]
+    assert (cut / "coefficients.yaml").read_text() == (demos / "coefficients.yaml").read_text()
+    assert not (cut / "collecting.yaml").exists() and (cut / "collected.yaml").exists()
+    with pytest.raises(ValueError, match="holds demonstrations collected with"):
+        ensure_demos(cut, n=5)
+    mine = tmp_path / "mine"  # the user's own demonstrations: no markers, used as they are
+    mine.mkdir()
+    (mine / files[0].name).write_bytes(files[0].read_bytes())
+    ensure_demos(mine, n=4)
+    assert [f.name for f in mine.glob("*.json")] == [files[0].name] and (mine / "coefficients.yaml").exists()
+
+
+def test_ray_two_run_sweep_on_local_instance(tmp_path, demos, monkeypatch):
+    pytest.importorskip("ray")
+    _tiny(monkeypatch)
+    monkeypatch.setenv("RAY_ENABLE_UV_RUN_RUNTIME_ENV", "0")
+    out = tmp_path / "ray"
+    (out / "demos").mkdir(parents=True)
+    for f in demos.iterdir():
+        (out / "demos" / f.name).write_bytes(f.read_bytes())
+    reproduce(out, seeds=1, quick=True, backend="ray", methods=["hc_wo_obs", "r1"])
+    for m in ("hc_wo_obs", "r1"):
+        run = out / "runs" / m / "seed_0"
+        assert (run / "done.json").exists() and (run / "eval" / "table4.json").exists()
+        assert (run / "checkpoints" / "latest.pt").exists()
+    assert "r1 (candidate)" in (out / "report.md").read_text()
+
+
+def test_ray_task_gathers_results_from_a_node_without_the_folders(tmp_path, demos, monkeypatch):
+    """On a node that cannot see DIR, the task unpacks the demos, trains in scratch space and
+    returns the run folder, which the driver unpacks into DIR."""
+    from expertnav.core.config import to_dict
+    from expertnav.experiments.reproduce import _pack, _ray_task, _unpack
+
+    _tiny(monkeypatch)
+    cfg = method_config("ours_w_buffer", demos, 300, 0, 3, quick=True)
+    remote_demos = tmp_path / "not_on_this_node" / "demos"
+    cfg.reward.coefficients = str(remote_demos / "coefficients.yaml")
+    cfg.buffer.demos = str(remote_demos)
+    summary, data = _ray_task(to_dict(cfg), str(tmp_path / "not_on_this_node" / "run"), str(remote_demos),
+                              _pack(demos))
+    assert 300 <= summary["step"] < 316 and not remote_demos.exists()
+    _unpack(data, tmp_path / "gathered")
+    assert (tmp_path / "gathered" / "done.json").exists() and (tmp_path / "gathered" / "eval" / "table5.json").exists()
+    assert not (tmp_path / "gathered" / "checkpoints" / "state.pt").exists()
