@@ -22,6 +22,7 @@ run: $(VENV)/.core
 	$(VENV)/bin/expertnav run --out $(RUN_OUT)
 
 test: $(VENV)/.all
+	$(VENV)/bin/lint-imports
 	$(PY) -m pytest -q
 
 bench: $(VENV)/.all

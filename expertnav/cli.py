@@ -104,7 +104,7 @@ def _fit(a):
 
 
 def _train(a):
-    from expertnav.core.train import train_command
+    from expertnav.method.training import train_command
 
     train_command(config=a.config, out=a.out, steps=a.steps, seed=a.seed, resume=a.resume, device=a.device)
 

@@ -45,7 +45,8 @@ from expertnav.core.agents.td3 import OffPolicyAgent
 from expertnav.core.agents.networks import Actor, Critic
 from expertnav.core.agents.threads import ThreadCount
 from expertnav.core.replay import MixedSampler, ReplayBuffer
-from expertnav.core.config import AgentConfig, load_config
+from expertnav.core.config import AgentConfig
+from expertnav.method.config import load_config
 from expertnav.core.constants import ACT_DIM, MAX_RANGE, OBS_DIM
 
 BATCH = 42  #: h_batch + e_batch of the paper (Table 3)

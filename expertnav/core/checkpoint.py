@@ -10,8 +10,11 @@ A policy checkpoint is a ``torch.save`` file holding a dict with at least:
 ``"actor"``        the actor's ``state_dict()`` (:class:`expertnav.core.agents.networks.Actor`)
 ``"config"``       the resolved run config as a plain dict, ``expertnav.core.config.to_dict(Config)``
                    (``config["agent"]["scale_inputs"]`` says how the actor scales its inputs)
-``"coefficients"`` the expert-feature coefficients the reward used, ``{"o_v", "o_w", "phi_v",
-                   "phi_w"}`` floats, or None (e.g. a baseline reward, or the paper's Table 3)
+``"method"``       what the method that trained it stores (:class:`expertnav.core.train.Plugins`
+                   ``metadata``: the paper's method stores ``{"coefficients": {"o_v", "o_w",
+                   "phi_v", "phi_w"} or None}``), or None; files of the first format kept
+                   the coefficients as a top-level ``"coefficients"``, read as
+                   ``{"coefficients": ...}``
 ``"scale_inputs"`` bool, a copy of ``config["agent"]["scale_inputs"]`` (readable without a config)
 ``"expertnav_version"``
 
@@ -71,6 +74,18 @@ def _plain(obj: Any) -> Any:
     raise TypeError(f"config must be a Config dataclass or a dict, got {type(obj).__name__}")
 
 
+def _plain_data(x: Any) -> Any:
+    """Mappings, sequences and numbers as plain dicts, lists and floats (a safe weights-only load
+    reads them back)."""
+    if isinstance(x, Mapping):
+        return {str(k): _plain_data(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain_data(v) for v in x]
+    if isinstance(x, (bool, str)) or x is None:
+        return x
+    return float(x)
+
+
 def _scale_inputs(config: Optional[Mapping]) -> Optional[bool]:
     try:
         return bool(config["agent"]["scale_inputs"])  # type: ignore[index]
@@ -79,19 +94,20 @@ def _scale_inputs(config: Optional[Mapping]) -> Optional[bool]:
 
 
 def save_policy_checkpoint(path: str | os.PathLike, actor: torch.nn.Module, config: Any,
-                           coefficients: Optional[Mapping[str, float]] = None, **extra: Any) -> Path:
+                           method: Optional[Mapping[str, Any]] = None, **extra: Any) -> Path:
     """Write a policy checkpoint (see the module docstring) atomically; returns its path.
 
     ``actor``: an :class:`~expertnav.core.agents.networks.Actor` (its weights are copied to the CPU).
-    ``config``: a :class:`expertnav.core.config.Config` or its ``to_dict`` form. ``coefficients``: the
-    reward's expert-feature coefficients or None. ``extra``: more keys to store (``step``,
+    ``config``: a :class:`expertnav.core.config.Config` or its ``to_dict`` form. ``method``: the
+    method's metadata (plain data), or None. ``extra``: more keys to store (``step``,
     ``agent``...); they must not shadow the contract's keys.
     """
     from expertnav import __version__
 
     path = Path(path)
     cfg = _plain(config)
-    clash = set(extra) & {"format", "actor", "config", "coefficients", "scale_inputs", "expertnav_version"}
+    clash = set(extra) & {"format", "actor", "config", "method", "coefficients", "scale_inputs",
+                         "expertnav_version"}
     if clash:
         raise ValueError(f"save_policy_checkpoint: extra keys {sorted(clash)} are reserved")
     scale = _scale_inputs(cfg)
@@ -101,7 +117,7 @@ def save_policy_checkpoint(path: str | os.PathLike, actor: torch.nn.Module, conf
         "format": FORMAT,
         "actor": {k: v.detach().cpu().clone() for k, v in actor.state_dict().items()},
         "config": cfg,
-        "coefficients": None if coefficients is None else {k: float(v) for k, v in dict(coefficients).items()},
+        "method": None if method is None else _plain_data(method),
         "scale_inputs": scale,
         "expertnav_version": __version__,
         **extra,
@@ -153,7 +169,7 @@ def load_actor(path: str | os.PathLike):
     """Load the actor of a checkpoint (``.pt`` file or run folder) -> ``(Actor, meta)``.
 
     The actor is on the CPU in eval mode with gradients off. ``meta`` is the checkpoint dict
-    without the weights (``config``, ``coefficients``, ``scale_inputs``, ``expertnav_version``,
+    without the weights (``config``, ``method``, ``scale_inputs``, ``expertnav_version``,
     the trainer's extra keys except ``agent``) plus ``path`` (str, the file read).
     """
     from expertnav.core.agents.networks import Actor
@@ -179,7 +195,8 @@ def load_actor(path: str | os.PathLike):
     actor.eval().requires_grad_(False)
     meta = {k: v for k, v in ckpt.items() if k not in ("actor", "agent")}
     meta.setdefault("config", None)
-    meta.setdefault("coefficients", None)
+    if "method" not in meta:  # the first format: the coefficients at the top level
+        meta["method"] = {"coefficients": meta.pop("coefficients", None)}
     meta["scale_inputs"] = bool(scale)
     meta["path"] = str(p)
     return actor, meta

@@ -219,30 +219,6 @@ class EnvConfig:
 
 
 @dataclasses.dataclass
-class RewardConfig:
-    """The immediate reward (section 3.3, eqs 10-14, 18, 20-22)."""
-
-    name: str = "expert"
-    """Registry name: 'expert', 'hc', 'hc_obs', 'r1', 'r2' (see expertnav.method.rewards)."""
-    coefficients: Optional[str] = None
-    """coefficients.yaml written by `expertnav fit`; None uses the paper's Table 3 values."""
-    fit: str = "ratio_mean"
-    """Which fit of the coefficients file to use: 'ratio_mean' (eqs 6-9) or 'least_squares'."""
-    r_goal: float = 100.0
-    """r_g of eq 18."""
-    r_collision: float = -100.0
-    """r_c of eq 18."""
-
-    def validate(self) -> None:
-        from expertnav.method.rewards import REGISTRY
-
-        if self.name not in REGISTRY:
-            raise ValueError(f"name must be one of {sorted(REGISTRY)}, got {self.name!r}")
-        if self.fit not in ("ratio_mean", "least_squares"):
-            raise ValueError(f"fit must be 'ratio_mean' or 'least_squares', got {self.fit!r}")
-
-
-@dataclasses.dataclass
 class AgentConfig:
     """TD3 / DDPG hyper-parameters (section 4, SPEC: replay and training)."""
 
@@ -293,32 +269,31 @@ class AgentConfig:
 
 
 @dataclasses.dataclass
-class BufferConfig:
-    """The experience buffer H and the expert buffer E (section 4.2)."""
+class ReplayConfig:
+    """The experience buffer H (section 4.2) and the TD target horizon."""
 
     capacity: int = 1_000_000
     """N_H, transitions kept in H (FIFO)."""
     h_batch: int = 40
     """Samples drawn from H per update."""
-    e_batch: int = 2
-    """Samples drawn from E per update; 0 is 'w/o buffer' (then h_batch is the whole batch)."""
-    demos: Optional[str] = None
-    """Folder of demonstration JSON files that fills E (required when e_batch > 0)."""
     n_step: int = 1
-    """TD target horizon n for H and E (expertnav.core.nstep): 1 is the paper's one-step target
-    y = r + gamma Q'; n > 1 sums n discounted rewards and bootstraps with gamma^n."""
+    """TD target horizon n (expertnav.core.nstep): 1 is the paper's one-step target y = r + gamma Q';
+    n > 1 sums n discounted rewards and bootstraps with gamma^n."""
 
     def validate(self) -> None:
         if self.n_step < 1:
             raise ValueError(f"n_step must be >= 1, got {self.n_step}")
         _require(self.capacity >= 1, "capacity", ">= 1", self.capacity)
         _require(self.h_batch >= 0, "h_batch", ">= 0", self.h_batch)
-        _require(self.e_batch >= 0, "e_batch", ">= 0", self.e_batch)
-        if self.h_batch + self.e_batch < 1:
+        if self.h_batch < 1 and self.extra_batch() < 1:
             raise ValueError("h_batch + e_batch must be >= 1 (the batch of an update), got 0")
         if self.capacity < self.h_batch:  # training updates once H holds h_batch transitions
             raise ValueError(f"capacity must be >= h_batch, got capacity {self.capacity} < h_batch "
                              f"{self.h_batch}: H could never fill a batch, so training would make no update")
+
+    def extra_batch(self) -> int:
+        """Samples per update from a method's extra batch source (none in the core)."""
+        return 0
 
 
 @dataclasses.dataclass
@@ -394,12 +369,12 @@ class TrainConfig:
 
 @dataclasses.dataclass
 class Config:
-    """A whole run: what `expertnav train --config` reads."""
+    """A core run (a reward plugged in by code, no extra batch source). The paper's method adds its
+    reward and expert-buffer sections in :class:`expertnav.method.config.Config`."""
 
     env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
-    reward: RewardConfig = dataclasses.field(default_factory=RewardConfig)
     agent: AgentConfig = dataclasses.field(default_factory=AgentConfig)
-    buffer: BufferConfig = dataclasses.field(default_factory=BufferConfig)
+    buffer: ReplayConfig = dataclasses.field(default_factory=ReplayConfig)
     train: TrainConfig = dataclasses.field(default_factory=TrainConfig)
 
 
@@ -417,10 +392,10 @@ def read_config_yaml(path: str | Path, _seen: tuple = ()) -> dict:
     return deep_update(read_config_yaml(path.parent / base, _seen + (path.resolve(),)), data)
 
 
-def load_config(path: str | Path | None = None, overrides: dict | None = None) -> Config:
-    """Load a :class:`Config` from YAML (missing keys take defaults; ``base: FILE`` is merged
-    underneath); errors name the file."""
+def load_config(path: str | Path | None = None, overrides: dict | None = None, cls: type = Config) -> Any:
+    """Load a ``cls`` config (a dataclass of sections, :class:`Config` by default) from YAML
+    (missing keys take defaults; ``base: FILE`` is merged underneath); errors name the file."""
     data = read_config_yaml(path) if path is not None else {}
     if overrides:
         data = deep_update(data, overrides)
-    return from_dict(Config, data, where=f"{path}:" if path is not None else "config")
+    return from_dict(cls, data, where=f"{path}:" if path is not None else "config")

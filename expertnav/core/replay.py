@@ -1,5 +1,6 @@
-"""Replay buffers of section 4.2: the experience buffer H (FIFO ring), the expert buffer E, and the
-sampler that builds each training batch from h_batch samples of H and e_batch samples of E.
+"""Replay buffers of section 4.2: the experience buffer H (FIFO ring), a fixed buffer (transitions
+that never evict: the paper's method fills one with the expert's, E), and the sampler that builds
+each training batch from h_batch samples of H and e_batch samples of the fixed buffer.
 
 A transition (eq 17) is ``(s_t, a_t, r_t, s_{t+1}, d_{t+1})``, stored as float32 arrays:
 ``obs`` (N, 24), ``act`` (N, 2) in actor space ``[-1, 1]^2``, ``rew`` (N,), ``next_obs`` (N, 24),
@@ -7,7 +8,7 @@ A transition (eq 17) is ``(s_t, a_t, r_t, s_{t+1}, d_{t+1})``, stored as float32
 ``horizon`` (N,): the number of env steps m between ``obs`` and ``next_obs`` (1 for the paper's
 one-step transitions; an n-step transition (:mod:`expertnav.core.nstep`) sums m <= n discounted rewards
 in ``rew`` and is bootstrapped with gamma^m).
-Samples are dicts with exactly these keys (plus ``expert`` (B,) bool from :class:`MixedSampler`).
+Samples are dicts with exactly these keys (plus ``extra`` (B,) bool from :class:`MixedSampler`).
 """
 
 from __future__ import annotations
@@ -172,12 +173,13 @@ class ReplayBuffer(TransitionStore):
             raise ValueError(f"ptr {self.ptr} does not match a partly filled buffer of {self.size}")
 
 
-class ExpertBuffer(TransitionStore):
-    """Expert buffer E: every expert transition, fixed once built; it never evicts."""
+class FixedBuffer(TransitionStore):
+    """A fixed set of transitions, filled once; it never evicts (the extra batch source of
+    :class:`MixedSampler`; the method's expert buffer E is one)."""
 
     @classmethod
-    def from_arrays(cls, obs, act, rew, next_obs, done, horizon=None) -> "ExpertBuffer":
-        """E holding exactly these N transitions (arrays (N, ...), act in actor space)."""
+    def from_arrays(cls, obs, act, rew, next_obs, done, horizon=None) -> "FixedBuffer":
+        """A buffer holding exactly these N transitions (arrays (N, ...), act in actor space)."""
         obs = np.asarray(obs, dtype=np.float32)
         if obs.ndim != 2 or obs.shape[0] < 1:
             raise ValueError(f"obs: expected shape (N, obs_dim) with N >= 1, got {obs.shape}")
@@ -190,40 +192,41 @@ class ExpertBuffer(TransitionStore):
         return buf
 
     @classmethod
-    def from_state_dict(cls, state: Mapping[str, Any]) -> "ExpertBuffer":
+    def from_state_dict(cls, state: Mapping[str, Any]) -> "FixedBuffer":
         return cls.from_arrays(**_stored_fields(state, state.keys()))
 
     @classmethod
-    def from_file(cls, path: Union[str, Path]) -> "ExpertBuffer":
+    def from_file(cls, path: Union[str, Path]) -> "FixedBuffer":
         with np.load(path) as z:
             return cls.from_arrays(**_stored_fields(z, z.files))
 
 
 class MixedSampler:
-    """Each batch: h_batch transitions from H, then e_batch from E, concatenated (section 4.2).
+    """Each batch: h_batch transitions from H, then e_batch from the fixed buffer ``e``, concatenated
+    (section 4.2, where ``e`` is the expert buffer E).
 
-    ``e_batch = 0`` is 'w/o buffer' (E may then be None). The numpy Generator ``rng`` is held
+    ``e_batch = 0`` takes H alone (``e`` may then be None). The numpy Generator ``rng`` is held
     here, so a run's batches follow from its seed; :meth:`state_dict` saves it for resuming.
     """
 
-    def __init__(self, h: ReplayBuffer, e: Optional[ExpertBuffer] = None, h_batch: int = 40,
+    def __init__(self, h: ReplayBuffer, e: Optional[FixedBuffer] = None, h_batch: int = 40,
                  e_batch: int = 2, rng: Union[np.random.Generator, int, None] = None) -> None:
         if h_batch < 0 or e_batch < 0 or h_batch + e_batch == 0:
             raise ValueError(f"need h_batch, e_batch >= 0 and a non-empty batch, got {h_batch}, {e_batch}")
         if e_batch > 0 and (e is None or len(e) == 0):
-            raise ValueError("e_batch > 0 needs a non-empty expert buffer E")
+            raise ValueError("e_batch > 0 needs a non-empty fixed buffer (the expert buffer E)")
         self.h, self.e = h, e
         self.h_batch, self.e_batch = int(h_batch), int(e_batch)
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-        self._expert = np.r_[np.zeros(self.h_batch, bool), np.ones(self.e_batch, bool)]
+        self._extra = np.r_[np.zeros(self.h_batch, bool), np.ones(self.e_batch, bool)]
 
     @property
     def batch_size(self) -> int:
         return self.h_batch + self.e_batch
 
     def sample(self) -> Batch:
-        """obs (B, 24), act (B, 2), rew (B,), next_obs (B, 24), done (B,), expert (B,) bool;
-        B = h_batch + e_batch, rows ``[:h_batch]`` from H and ``[h_batch:]`` from E."""
+        """obs (B, 24), act (B, 2), rew (B,), next_obs (B, 24), done (B,), extra (B,) bool;
+        B = h_batch + e_batch, rows ``[:h_batch]`` from H and ``[h_batch:]`` from the fixed buffer."""
         if self.e_batch == 0:
             out = self.h.sample(self.h_batch, self.rng)
         elif self.h_batch == 0:
@@ -232,7 +235,7 @@ class MixedSampler:
             hb = self.h.sample(self.h_batch, self.rng)
             eb = self.e.sample(self.e_batch, self.rng)
             out = {k: np.concatenate([hb[k], eb[k]]) for k in FIELDS}
-        out["expert"] = self._expert.copy()
+        out["extra"] = self._extra.copy()
         return out
 
     def state_dict(self) -> dict[str, Any]:

@@ -10,7 +10,7 @@ A run folder holds::
                                      train/{success,collision,timeout}_rate, train/episode_return,
                                      train/critic_loss, train/actor_loss, train/sigma per log window
                                      and eval/*_rate, eval/val_success per evaluation (x: env steps)
-    RUN_DIR/checkpoints/latest.pt    the policy (actor, config, coefficients) for export/evaluate:
+    RUN_DIR/checkpoints/latest.pt    the policy (actor, config, method metadata) for export/evaluate:
                                      while training the current actor; at the end the best-validated
                                      one (``train.select_best``; ties keep the earlier)
     RUN_DIR/checkpoints/last.pt      the last actor, written at the end
@@ -20,6 +20,10 @@ A run folder holds::
 
 Checkpoints are atomic (temp file + rename): a kill at any moment leaves the last good one, and
 ``--resume`` continues from it bit for bit.
+
+The loop knows no method: what a method adds comes in as :class:`Plugins` (the reward function, an
+extra batch source mixed into every batch, metadata for the policy checkpoints);
+:mod:`expertnav.method.training` plugs in the paper's.
 """
 
 from __future__ import annotations
@@ -30,37 +34,40 @@ import sys
 import time
 from collections import deque
 from pathlib import Path
-from typing import Optional
+from typing import Callable, Optional, Union
 
 import numpy as np
 import torch
 import yaml
 
 from expertnav.core.agents import make_agent
-from expertnav.core.replay import ExpertBuffer, MixedSampler, ReplayBuffer
 from expertnav.core.checkpoint import atomic_torch_save, save_policy_checkpoint, torch_load
-from expertnav.core.config import AgentConfig, Config, ConfigError, load_config, to_dict
+from expertnav.core.config import AgentConfig, ConfigError, to_dict
 from expertnav.core.controllers import go_to_goal
-from expertnav.core.env import NavVectorEnv
+from expertnav.core.env import NavVectorEnv, sparse_reward
+from expertnav.core.env.nav_env import RewardFn
 from expertnav.core.env.vector import real_next_obs
-from expertnav.core.nstep import NStepAccumulator, nstep_episodes
-from expertnav.method.rewards import reward_from_config
+from expertnav.core.nstep import NStepAccumulator
+from expertnav.core.replay import FixedBuffer, MixedSampler, ReplayBuffer
 from expertnav.core.rollout import rollout_pairs
 from expertnav.core.rundir import changed_keys, run_files, run_lock, stored_config, trim_logs
 
-DEFAULT_CONFIG = Path(__file__).parents[1] / "configs" / "ours_w_buffer.yaml"
+
+@dataclasses.dataclass
+class Plugins:
+    """What a method plugs into the training loop."""
+
+    reward_fn: RewardFn = sparse_reward
+    """The reward of every env step (``RewardFn``: obs, vw, next_obs, goal, collision -> (B,))."""
+    extra: Optional[FixedBuffer] = None
+    """A fixed batch source mixed into every batch (the method's expert buffer E), or None."""
+    extra_batch: int = 0
+    """Samples per update from ``extra`` (0: every batch from H alone)."""
+    metadata: Optional[dict] = None
+    """Stored with every policy checkpoint under ``"method"`` (e.g. the reward's coefficients)."""
 
 
-def build_expert_buffer(demos_dir: str | Path, reward_fn, n_step: int = 1, gamma: float = 0.99) -> ExpertBuffer:
-    """E: every expert transition (h_i, h_{i+1}) of every file, rewarded by eq 18 (section 5.2);
-    with ``n_step > 1``, the n-step transitions along each file (:func:`expertnav.core.nstep.nstep_episodes`)."""
-    from expertnav.method.demos.io import load_demo_dir
-    from expertnav.method.demos.transitions import demo_transitions
-
-    t = demo_transitions(load_demo_dir(demos_dir), reward_fn)
-    if n_step > 1:
-        t = nstep_episodes(t, t["episode_end"], n_step, gamma)
-    return ExpertBuffer.from_arrays(t["obs"], t["act"], t["rew"], t["next_obs"], t["done"], t.get("horizon"))
+PluginsLike = Union[Plugins, Callable[..., Plugins], None]
 
 
 def capped_threads(agent: AgentConfig, max_threads: Optional[int]) -> AgentConfig:
@@ -72,10 +79,14 @@ def capped_threads(agent: AgentConfig, max_threads: Optional[int]) -> AgentConfi
 
 
 class Trainer:
-    """Owns one run: env, agent, buffers, schedules, logging and checkpoints. ``max_threads`` caps
+    """Owns one run: env, agent, buffers, schedules, logging and checkpoints. ``cfg`` has the
+    sections ``env``, ``agent``, ``buffer`` (an :class:`expertnav.core.config.ReplayConfig`) and
+    ``train`` (:class:`expertnav.core.config.Config`, or a method's config with more sections);
+    ``plugins`` is a :class:`Plugins` or a function of ``cfg`` returning one. ``max_threads`` caps
     ``agent.parallel_threads`` for this process only (see :func:`capped_threads`)."""
 
-    def __init__(self, cfg: Config, out: str | Path, progress: bool = True, max_threads: Optional[int] = None):
+    def __init__(self, cfg, out: str | Path, plugins: PluginsLike = None, progress: bool = True,
+                 max_threads: Optional[int] = None):
         self.cfg = cfg
         self.out = Path(out)
         self.progress = progress
@@ -83,21 +94,15 @@ class Trainer:
         torch.set_num_threads(max(1, tc.threads))
         torch.set_flush_denormal(True)
         torch.manual_seed(tc.seed)
-        self.reward_fn = reward_from_config(cfg.reward)
+        self.plugins = plugins(cfg) if callable(plugins) else (plugins or Plugins())
+        self.reward_fn = self.plugins.reward_fn
         self.env = NavVectorEnv(cfg.env.num_envs, cfg.env.world, reward_fn=self.reward_fn, sim_config=cfg.env.sim,
                                 goal_distance=cfg.env.goal_distance)
         self.final_goal_distance = tuple(self.env.sim.goal_distance)
         self.agent = make_agent(capped_threads(cfg.agent, max_threads), seed=tc.seed)
         self.H = ReplayBuffer(cfg.buffer.capacity)
-        self.E: Optional[ExpertBuffer] = None
-        if cfg.buffer.e_batch > 0:
-            if not cfg.buffer.demos:
-                raise ConfigError(f"buffer.e_batch is {cfg.buffer.e_batch} but buffer.demos is not set: give the "
-                                  "folder of demonstrations that fills E, or set buffer.e_batch: 0 ('w/o buffer'); "
-                                  "recipe.yaml is the base of the method configs, not a method")
-            self.E = build_expert_buffer(cfg.buffer.demos, self.reward_fn, cfg.buffer.n_step, cfg.agent.discount)
         self.nstep = NStepAccumulator(cfg.env.num_envs, cfg.buffer.n_step, cfg.agent.discount)
-        self.sampler = MixedSampler(self.H, self.E, cfg.buffer.h_batch, cfg.buffer.e_batch,
+        self.sampler = MixedSampler(self.H, self.plugins.extra, cfg.buffer.h_batch, self.plugins.extra_batch,
                                     rng=np.random.default_rng(tc.seed + 7))
         self.rng = np.random.default_rng(tc.seed + 3)  # exploration noise and warm-up actions
         self.step = 0  # env steps (summed over the batch)
@@ -206,7 +211,7 @@ class Trainer:
     def _finish_selection(self, last_eval: dict) -> dict:
         """Make the best validated actor the run's policy; returns its evaluation record."""
         ck = self.out / "checkpoints"
-        save_policy_checkpoint(ck / "last.pt", self.agent.actor, to_dict(self.cfg), self._coefficients(),
+        save_policy_checkpoint(ck / "last.pt", self.agent.actor, to_dict(self.cfg), self.plugins.metadata,
                                step=self.step, updates=self.agent.updates)
         if self.best is None or self.best["step"] == self.step:
             return last_eval
@@ -214,7 +219,7 @@ class Trainer:
 
         actor = Actor(self.cfg.agent.scale_inputs)
         actor.load_state_dict(self.best["actor"])
-        save_policy_checkpoint(ck / "latest.pt", actor, to_dict(self.cfg), self._coefficients(),
+        save_policy_checkpoint(ck / "latest.pt", actor, to_dict(self.cfg), self.plugins.metadata,
                                step=self.best["step"], selected="best validation success",
                                val_success=self.best["success"])
         return {**self.best["eval"], "selected": True}
@@ -229,7 +234,7 @@ class Trainer:
                  "recent": list(self.recent), "window": self.window, "wall": self.wall(), "best": self.best,
                  "torch_rng": torch.get_rng_state(), "config": to_dict(self.cfg)}
         atomic_torch_save(state, ck / "state.pt")
-        save_policy_checkpoint(ck / "latest.pt", self.agent.actor, to_dict(self.cfg), self._coefficients(),
+        save_policy_checkpoint(ck / "latest.pt", self.agent.actor, to_dict(self.cfg), self.plugins.metadata,
                                step=self.step, updates=self.agent.updates)
 
     def load(self) -> bool:
@@ -261,17 +266,6 @@ class Trainer:
         torch.set_rng_state(st["torch_rng"])
         self.last_eval = trim_logs(self.out, self.step, self.agent.updates)
         return True
-
-    def _coefficients(self) -> Optional[dict]:
-        if self.cfg.reward.name != "expert":
-            return None
-        if self.cfg.reward.coefficients:
-            from expertnav.method.features import load_coefficients
-
-            return load_coefficients(self.cfg.reward.coefficients, fit=self.cfg.reward.fit)
-        from expertnav.core.constants import PAPER_COEFFICIENTS
-
-        return dict(PAPER_COEFFICIENTS)
 
     # ------------------------------------------------------------------ the loop
     def _act(self, obs: np.ndarray) -> np.ndarray:
@@ -377,9 +371,10 @@ class Trainer:
         return summary
 
 
-def train(cfg: Config, out: str | Path, resume: bool = False, progress: bool = True,
+def train(cfg, out: str | Path, plugins: PluginsLike = None, resume: bool = False, progress: bool = True,
           total_steps: Optional[int] = None, max_threads: Optional[int] = None) -> dict:
-    """Train one run into ``out``; with ``resume`` continue from its last checkpoint.
+    """Train one run of ``cfg`` with ``plugins`` (see :class:`Trainer`) into ``out``; with ``resume``
+    continue from its last checkpoint.
 
     Never overwrites a run: without ``resume``, a folder that holds one is refused. With it, a
     folder holding a finished run's policy but not its resume state (``checkpoints/state.pt``) is
@@ -393,7 +388,7 @@ def train(cfg: Config, out: str | Path, resume: bool = False, progress: bool = T
     created = not out.exists()
     try:
         with run_lock(out):
-            return _train(cfg, out, resume, progress, total_steps, max_threads)
+            return _train(cfg, out, plugins, resume, progress, total_steps, max_threads)
     except BaseException:
         if created and {p.name for p in out.iterdir()} <= {".lock"}:  # refused before writing anything
             (out / ".lock").unlink(missing_ok=True)
@@ -411,10 +406,10 @@ def _refuse_a_run(out: Path, resume: bool) -> list[str]:
     return found
 
 
-def _train(cfg: Config, out: Path, resume: bool, progress: bool, total_steps: Optional[int],
+def _train(cfg, out: Path, plugins: PluginsLike, resume: bool, progress: bool, total_steps: Optional[int],
            max_threads: Optional[int] = None) -> dict:
     found = _refuse_a_run(out, resume)  # again under the lock: another process may have started one
-    t = Trainer(cfg, out, progress=progress, max_threads=max_threads)
+    t = Trainer(cfg, out, plugins, progress=progress, max_threads=max_threads)
     total = int(total_steps if total_steps is not None else cfg.train.steps)
     if resume and not t.load():
         if set(found) & {"checkpoints/latest.pt", "done.json"}:
@@ -435,26 +430,6 @@ def _train(cfg: Config, out: Path, resume: bool, progress: bool, total_steps: Op
         return json.loads((out / "done.json").read_text())
     (out / "done.json").unlink(missing_ok=True)  # a continued run is unfinished until it ends
     return t.run(total_steps)
-
-
-def train_command(config=None, out=None, steps=None, seed=None, resume=False, device=None) -> dict:
-    """`expertnav train`: load the config (with ``resume`` and no ``config``: the run's own
-    ``config.yaml``), apply command-line overrides, train, print a summary."""
-    overrides: dict = {"train": {}, "agent": {}}
-    if steps is not None:
-        overrides["train"]["steps"] = steps
-    if seed is not None:
-        overrides["train"]["seed"] = seed
-    if device is not None:
-        overrides["agent"]["device"] = device
-    if config is None and resume and out is not None and (Path(out) / "config.yaml").is_file():
-        config = Path(out) / "config.yaml"  # the run's own resolved config
-    cfg = load_config(config or DEFAULT_CONFIG, overrides)
-    summary = train(cfg, out, resume=resume)
-    print(format_summary(summary, cfg.train.eval_episodes))
-    return summary
-
-
 def format_summary(summary: dict, pairs: int) -> str:
     """The line `expertnav train` prints: the run's policy (latest.pt) is the best-validated actor,
     which may be an earlier one than the last; both are named then."""

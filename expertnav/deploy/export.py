@@ -126,7 +126,7 @@ def sidecar(meta: dict, ckpt_path: Optional[Path] = None, onnx_path: Optional[Pa
             "fov_deg": [-90.0, 90.0],
             "beam_centres_deg": [C.BEAM_ANGLES_DEG[0], C.BEAM_ANGLES_DEG[-1]],
             "binning": "beam k is the min of the raw readings at angles in [-90 + k, -89 + k) deg, "
-                       "angles relative to the robot's heading, counter-clockwise (expertnav.core.scan.bin_scan)",
+                       "angles relative to the robot's heading, counter-clockwise (expertnav.deploy.scan.bin_scan)",
             "max_range": C.MAX_RANGE,
             "rep117": {"+inf": "no return -> max_range", "-inf": "too close -> 0", "nan": "invalid, skipped"},
             "bags": C.N_BAGS,
@@ -141,7 +141,7 @@ def sidecar(meta: dict, ckpt_path: Optional[Path] = None, onnx_path: Optional[Pa
                        "robot_radius": C.ROBOT_RADIUS, "max_episode_steps": C.MAX_EPISODE_STEPS},
         "reward": {"name": reward.get("name"), "fit": reward.get("fit"),
                    "coefficients_file": reward.get("coefficients")},
-        "coefficients": meta.get("coefficients"),
+        "coefficients": (meta.get("method") or {}).get("coefficients"),
         "paper_coefficients": dict(C.PAPER_COEFFICIENTS),
         "config": cfg or None,
     }

@@ -10,7 +10,7 @@
 builds the observation of eq 15 exactly as the simulator does (``BatchSim._sense``):
 
 1. the scan, any resolution and field of view, is binned into the simulator's 180 beams of
-   1 deg over [-90, +90] deg (:func:`expertnav.core.scan.bin_scan`: each beam is the min of the raw
+   1 deg over [-90, +90] deg (:func:`expertnav.deploy.scan.bin_scan`: each beam is the min of the raw
    readings in its bin; ROS REP 117: +inf = no return -> 10 m, -inf = too close -> 0 m, NaN =
    invalid, skipped in its bin; finite readings above ``range_max`` are invalid too, as the
    LaserScan message says, unless ``over_range_free``; a bin with no valid reading takes its
@@ -56,7 +56,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 
 from expertnav.core import constants as C
-from expertnav.core.scan import bin_readings, fill_empty_bins, longest_gap, valid_readings
+from expertnav.deploy.scan import bin_readings, fill_empty_bins, longest_gap, valid_readings
 from expertnav.core.sim.core import wrap_angle
 from expertnav.core.sim.lidar import bag_scan
 

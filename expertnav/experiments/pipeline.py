@@ -10,7 +10,9 @@ import json
 import time
 from pathlib import Path
 
-from expertnav.core.config import load_config, to_dict
+from expertnav.core.config import to_dict
+
+from expertnav.method.config import load_config
 from expertnav.experiments.reproduce import CONFIG_DIR, ensure_demos, run_one
 
 MAIN_CONFIG = CONFIG_DIR / "make_run.yaml"

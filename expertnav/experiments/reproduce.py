@@ -21,7 +21,8 @@ from pathlib import Path
 from typing import Optional
 
 from expertnav.core.agents.threads import cores
-from expertnav.core.config import Config, from_dict, load_config, to_dict
+from expertnav.core.config import from_dict, to_dict
+from expertnav.method.config import Config, load_config
 from expertnav.experiments.paper import DDPG_METHODS, METHODS
 
 CONFIG_DIR = Path(__file__).parents[1] / "configs"
@@ -132,7 +133,7 @@ def run_one(cfg_dict: dict, run_dir: str, demos: str, progress: bool = False,
     import json
 
     from expertnav.experiments.evaluate import evaluate_run
-    from expertnav.core.train import train
+    from expertnav.method.training import train
 
     run = Path(run_dir)
     cfg = from_dict(Config, cfg_dict)

@@ -10,7 +10,7 @@ pytest.importorskip("stable_baselines3")
 from expertnav.core.agents.networks import Actor, Critic  # noqa: E402
 from expertnav.bench.train import (  # noqa: E402
     BATCH, run_train_bench, sb3_model, updates_per_env_step)
-from expertnav.core.config import load_config  # noqa: E402
+from expertnav.method.config import load_config  # noqa: E402
 from expertnav.core.constants import OBS_DIM  # noqa: E402
 from expertnav.experiments.reproduce import CONFIG_DIR  # noqa: E402
 

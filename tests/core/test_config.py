@@ -2,9 +2,11 @@ import re
 
 import pytest
 
-from expertnav.core.config import Config, ConfigError, load_config, to_dict
+from expertnav.core.config import ConfigError, to_dict
 
 
+
+from expertnav.method.config import Config, load_config
 def test_defaults_are_the_papers():
     c = Config()
     assert (c.buffer.h_batch, c.buffer.e_batch, c.buffer.capacity) == (40, 2, 1_000_000)

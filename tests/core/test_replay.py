@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from expertnav.core.replay import ExpertBuffer, MixedSampler, ReplayBuffer
+from expertnav.core.replay import FixedBuffer, MixedSampler, ReplayBuffer
 
 
 def transitions(n, start=0):
@@ -65,7 +65,7 @@ def test_ring_matches_one_at_a_time_adds():
 
 
 def test_expert_buffer_never_evicts_and_has_no_add():
-    e = ExpertBuffer.from_arrays(*transitions(5).values())
+    e = FixedBuffer.from_arrays(*transitions(5).values())
     assert len(e) == 5 and e.capacity == 5
     assert not hasattr(e, "add")
     assert set(e.sample(200, np.random.default_rng(1))["rew"]) == set(range(5))
@@ -76,7 +76,7 @@ def _mixed(h_batch, e_batch, seed=0):
     h.add(**transitions(300))  # rewards 0..299
     t = transitions(20)
     t["rew"] = -1.0 - np.arange(20, dtype=np.float32)  # expert rewards < 0 mark E's samples
-    e = ExpertBuffer.from_arrays(t["obs"], t["act"], t["rew"], t["next_obs"], t["done"])
+    e = FixedBuffer.from_arrays(t["obs"], t["act"], t["rew"], t["next_obs"], t["done"])
     return MixedSampler(h, e, h_batch=h_batch, e_batch=e_batch, rng=seed)
 
 
@@ -86,13 +86,13 @@ def test_mixed_batch_is_40_from_h_and_2_from_e():
         b = s.sample()
         assert b["obs"].shape == (42, 24)
         assert np.all(b["rew"][:40] >= 0) and np.all(b["rew"][40:] < 0)
-        assert b["expert"].tolist() == [False] * 40 + [True] * 2
+        assert b["extra"].tolist() == [False] * 40 + [True] * 2
 
 
 def test_without_expert_buffer_draws_42_from_h():
     s = _mixed(42, 0)
     b = s.sample()
-    assert b["rew"].shape == (42,) and np.all(b["rew"] >= 0) and not b["expert"].any()
+    assert b["rew"].shape == (42,) and np.all(b["rew"] >= 0) and not b["extra"].any()
     h = ReplayBuffer(10)
     h.add(**transitions(10))
     assert MixedSampler(h, None, 42, 0).sample()["obs"].shape == (42, 24)
@@ -141,12 +141,12 @@ def test_checkpoint_of_a_wrapped_ring_continues_identically():
 
 
 def test_expert_buffer_round_trip(tmp_path):
-    e = ExpertBuffer.from_arrays(*transitions(7).values())
+    e = FixedBuffer.from_arrays(*transitions(7).values())
     p = e.save(tmp_path / "E.npz")
-    f = ExpertBuffer.from_file(p)
+    f = FixedBuffer.from_file(p)
     for k in e.data:
         assert np.array_equal(e.data[k], f.data[k])
-    g = ExpertBuffer.from_state_dict(e.state_dict())
+    g = FixedBuffer.from_state_dict(e.state_dict())
     assert np.array_equal(g.data["rew"], e.data["rew"])
 
 
@@ -161,5 +161,5 @@ def test_horizon_defaults_to_one_step_and_old_checkpoints_load():
     g = ReplayBuffer(10)
     g.load_state_dict(state)
     assert g.data["horizon"][:5].tolist() == [1] * 5
-    e = ExpertBuffer.from_arrays(**transitions(4))
+    e = FixedBuffer.from_arrays(**transitions(4))
     assert e.data["horizon"].tolist() == [1] * 4

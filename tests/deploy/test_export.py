@@ -11,7 +11,8 @@ import torch
 
 from expertnav.core.agents import make_agent
 from expertnav.core.checkpoint import load_actor, save_policy_checkpoint
-from expertnav.core.config import Config, to_dict
+from expertnav.core.config import to_dict
+from expertnav.method.config import Config
 from expertnav.core.constants import action_to_command
 
 ort = pytest.importorskip("onnxruntime")
@@ -43,7 +44,7 @@ def run_dir(tmp_path_factory):
             if isinstance(m, torch.nn.Linear):
                 m.weight.normal_(0.0, 1.2 / math.sqrt(m.in_features), generator=gen)
                 m.bias.normal_(0.0, 0.3, generator=gen)
-    save_policy_checkpoint(d / "checkpoints" / "latest.pt", agent.actor, cfg, COEF, step=1234,
+    save_policy_checkpoint(d / "checkpoints" / "latest.pt", agent.actor, cfg, {"coefficients": COEF}, step=1234,
                            agent=agent.state_dict())
     return d
 
@@ -58,7 +59,7 @@ def exported(run_dir, tmp_path_factory):
 
 def test_checkpoint_roundtrip(run_dir):
     actor, meta = load_actor(run_dir)
-    assert meta["coefficients"] == COEF
+    assert meta["method"] == {"coefficients": COEF}
     assert meta["config"] == to_dict(Config())
     assert meta["step"] == 1234 and "agent" not in meta
     assert meta["scale_inputs"] is True
@@ -209,7 +210,7 @@ def test_runtime_refuses_a_sidecar_of_another_export(run_dir, tmp_path, monkeypa
     other = tmp_path / "other"
     cfg = Config()
     agent = make_agent(cfg.agent, seed=11)  # other weights, so another ONNX file
-    save_policy_checkpoint(other / "checkpoints" / "latest.pt", agent.actor, cfg, COEF, step=1)
+    save_policy_checkpoint(other / "checkpoints" / "latest.pt", agent.actor, cfg, {"coefficients": COEF}, step=1)
     real_write = ex.atomic_write
 
     def failing_sidecar(path, *a, **kw):

@@ -8,7 +8,8 @@ import torch
 
 from expertnav.core.agents import make_agent
 from expertnav.core.checkpoint import save_policy_checkpoint
-from expertnav.core.config import Config, SimConfig
+from expertnav.core.config import SimConfig
+from expertnav.method.config import Config
 from expertnav.core.constants import MAX_RANGE, action_to_command
 from expertnav.deploy.runtime import ObstacleTooClose, Policy, UnusableInput, binned_scan, build_observation
 from expertnav.core.sim import BatchSim

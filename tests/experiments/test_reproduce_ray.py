@@ -97,10 +97,11 @@ def test_concurrent_runs_share_the_cores_this_process_may_use(monkeypatch):
 
 def test_max_threads_caps_the_agent_and_not_the_stored_config(tmp_path, demos):
     from expertnav.core.train import Trainer
+    from expertnav.method.training import method_plugins
 
     cfg = rp.method_config("hc_wo_obs", demos, 300, 0, 3, quick=True)
     assert cfg.agent.parallel_threads == 2
-    t = Trainer(cfg, tmp_path / "run", progress=False, max_threads=1)
+    t = Trainer(cfg, tmp_path / "run", method_plugins, progress=False, max_threads=1)
     assert t.agent.threads == 1 and t.agent.actor_blocks == 1 and t.cfg.agent.parallel_threads == 2
 
 

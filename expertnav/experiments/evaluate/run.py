@@ -198,7 +198,8 @@ def evaluate_run(run_dir: str | Path, demos, world: Optional[str] = None, episod
             from expertnav.core.checkpoint import load_checkpoint
 
             ck = load_checkpoint(run_dir)
-            meta = {"config": ck.get("config"), "coefficients": ck.get("coefficients")}
+            meta = {"config": ck.get("config"),
+                    "method": ck.get("method") or {"coefficients": ck.get("coefficients")}}
         except (FileNotFoundError, ValueError):
             meta = {}
     config = meta.get("config") or stored_config(run_dir) or {}
@@ -206,8 +207,9 @@ def evaluate_run(run_dir: str | Path, demos, world: Optional[str] = None, episod
     kw.setdefault("train_world", env.get("world"))
     kw.setdefault("sim_config", env.get("sim"))
     kw.setdefault("label", run_dir.name)
-    if coefficients is None and meta.get("coefficients") is not None:
-        coefficients = meta["coefficients"]
+    stored = (meta.get("method") or {}).get("coefficients")
+    if coefficients is None and stored is not None:
+        coefficients = stored
         kw.setdefault("coefficients_source", "checkpoint")
     checkpoint = {k: meta.get(k) for k in ("path", "step", "updates") if k in meta}
     return evaluate_policy(policy, demos, out_dir or run_dir / "eval", world=world, episodes=episodes,

@@ -14,7 +14,7 @@ the `rosbags <https://gitlab.com/ternaris/rosbags>`_ package (no ROS install nee
   counts the samples changed, ``meta["raw_range"]`` holds the raw range), and the ticks before
   the first command other than (0, 0) are dropped, as teleop records no idle start
   (``meta["idle_ticks_dropped"]``).
-- Scans are binned to the simulator's 180 x 1 deg beams by :func:`expertnav.core.scan.bin_scan`.
+- Scans are binned to the simulator's 180 x 1 deg beams by :func:`expertnav.deploy.scan.bin_scan`.
 - The goal defaults to the last odometry position. The trajectory is cut where delta first drops
   below eta_delta = 0.3 m: that tick is left out, so the last sample is the state whose command
   reached the goal (as in simulated demos, :mod:`expertnav.method.demos.record`); the state of that
@@ -33,7 +33,7 @@ import numpy as np
 from expertnav.core.constants import DT, ETA_DELTA, V_MAX, V_MIN, W_MAX, W_MIN
 from expertnav.method.demos.io import write_demo
 from expertnav.method.demos.schema import Demo, DemoError
-from expertnav.core.scan import bin_scan
+from expertnav.deploy.scan import bin_scan
 
 _DT_NS = int(round(DT * 1e9))
 #: The message types each topic may have (rosbags' names; a ROS 1 bag's ``nav_msgs/Odometry`` reads the same).

@@ -34,7 +34,8 @@ import torch
 
 from expertnav.core.agents.networks import Actor
 from expertnav.core.checkpoint import save_policy_checkpoint
-from expertnav.core.config import Config, SimConfig
+from expertnav.core.config import SimConfig
+from expertnav.method.config import Config
 from expertnav.core.constants import action_to_command
 from expertnav.deploy.ros.controller import ControlOutput, Controller
 from expertnav.deploy.ros.node import StopGate, goal_fields, odom_fields, scan_fields, yaw_from_quaternion

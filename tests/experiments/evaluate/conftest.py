@@ -2,7 +2,8 @@ import pytest
 import torch
 
 from expertnav.core.agents.networks import Actor
-from expertnav.core.config import Config, to_dict
+from expertnav.core.config import to_dict
+from expertnav.method.config import Config
 from expertnav.method.demos.io import load_demo_dir
 
 

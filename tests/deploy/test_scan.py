@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from expertnav.core.constants import BEAM_ANGLES_DEG
-from expertnav.core.scan import bin_scan
+from expertnav.deploy.scan import bin_scan
 
 D = math.pi / 180.0
 

@@ -1,0 +1,67 @@
+"""The configuration of a run of the paper's method: the core's sections plus the reward
+(section 3.3) and the expert buffer E (section 4.2), in the YAML layout of ``expertnav/configs/``."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Optional
+
+from expertnav.core.config import AgentConfig, EnvConfig, ReplayConfig, TrainConfig, _require
+from expertnav.core.config import load_config as _load_config
+from expertnav.method.rewards import REGISTRY
+
+
+@dataclasses.dataclass
+class RewardConfig:
+    """The immediate reward (section 3.3, eqs 10-14, 18, 20-22)."""
+
+    name: str = "expert"
+    """Registry name: 'expert', 'hc', 'hc_obs', 'r1', 'r2' (see expertnav.method.rewards)."""
+    coefficients: Optional[str] = None
+    """coefficients.yaml written by `expertnav fit`; None uses the paper's Table 3 values."""
+    fit: str = "ratio_mean"
+    """Which fit of the coefficients file to use: 'ratio_mean' (eqs 6-9) or 'least_squares'."""
+    r_goal: float = 100.0
+    """r_g of eq 18."""
+    r_collision: float = -100.0
+    """r_c of eq 18."""
+
+    def validate(self) -> None:
+        if self.name not in REGISTRY:
+            raise ValueError(f"name must be one of {sorted(REGISTRY)}, got {self.name!r}")
+        if self.fit not in ("ratio_mean", "least_squares"):
+            raise ValueError(f"fit must be 'ratio_mean' or 'least_squares', got {self.fit!r}")
+
+
+@dataclasses.dataclass
+class BufferConfig(ReplayConfig):
+    """The experience buffer H and the expert buffer E (section 4.2); n_step applies to both."""
+
+    e_batch: int = 2
+    """Samples drawn from E per update; 0 is 'w/o buffer' (then h_batch is the whole batch)."""
+    demos: Optional[str] = None
+    """Folder of demonstration JSON files that fills E (required when e_batch > 0)."""
+
+    def validate(self) -> None:
+        _require(self.e_batch >= 0, "e_batch", ">= 0", self.e_batch)
+        super().validate()
+
+    def extra_batch(self) -> int:
+        return self.e_batch
+
+
+@dataclasses.dataclass
+class Config:
+    """A whole run of the method: what `expertnav train --config` reads."""
+
+    env: EnvConfig = dataclasses.field(default_factory=EnvConfig)
+    reward: RewardConfig = dataclasses.field(default_factory=RewardConfig)
+    agent: AgentConfig = dataclasses.field(default_factory=AgentConfig)
+    buffer: BufferConfig = dataclasses.field(default_factory=BufferConfig)
+    train: TrainConfig = dataclasses.field(default_factory=TrainConfig)
+
+
+def load_config(path: str | Path | None = None, overrides: dict | None = None) -> Config:
+    """:func:`expertnav.core.config.load_config` of a method :class:`Config`."""
+    return _load_config(path, overrides, cls=Config)
