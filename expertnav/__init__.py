@@ -2,7 +2,7 @@
 
 Implements Cimurs & Merchan-Cruz, "Leveraging Expert Demonstration Features for Deep
 Reinforcement Learning in Floor Cleaning Robot Navigation", Sensors 2022, 22, 7750, read as
-``SPEC.md`` says. Importing the package registers the Gymnasium environment
+docs/paper.md documents. Importing the package registers the Gymnasium environment
 ``expertnav/Nav-v0``.
 """
 

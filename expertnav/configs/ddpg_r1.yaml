@@ -1,4 +1,5 @@
-# DDPG variant of: r1 (CANDIDATE for the paper's ref [38], see SPEC): heading alignment, batch = 42 from H.
+# DDPG variant of: r1 (CANDIDATE for the paper's ref [38]): heading alignment, batch = 42 from H.
+# The candidate is documented in docs/paper.md, "Baseline rewards".
 base: recipe.yaml
 reward: {name: r1}
 agent: {algo: ddpg}

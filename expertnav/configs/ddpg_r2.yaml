@@ -1,4 +1,5 @@
-# DDPG variant of: r2 (CANDIDATE for the paper's ref [39], see SPEC): progress to the goal, batch = 42 from H.
+# DDPG variant of: r2 (CANDIDATE for the paper's ref [39]): progress to the goal, batch = 42 from H.
+# The candidate is documented in docs/paper.md, "Baseline rewards".
 base: recipe.yaml
 reward: {name: r2}
 agent: {algo: ddpg}

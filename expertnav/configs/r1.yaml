@@ -1,4 +1,5 @@
-# r1 (CANDIDATE for the paper's ref [38], see SPEC): heading alignment, TD3, batch = 42 from H.
+# r1 (CANDIDATE for the paper's ref [38]): heading alignment, TD3, batch = 42 from H.
+# The candidate is documented in docs/paper.md, "Baseline rewards".
 base: recipe.yaml
 reward: {name: r1}
 agent: {algo: td3}

@@ -174,7 +174,7 @@ def _require(ok: bool, name: str, rule: str, value: Any) -> None:
 
 @dataclasses.dataclass
 class SimConfig:
-    """The batched simulator (SPEC: robot, time, state)."""
+    """The batched simulator (docs/paper.md, "Robot, time and actions" and "State")."""
 
     lidar_noise: float = 0.01
     """Std of the Gaussian range noise, m."""
@@ -244,7 +244,7 @@ class RewardConfig:
 
 @dataclasses.dataclass
 class AgentConfig:
-    """TD3 / DDPG hyper-parameters (section 4, SPEC: replay and training)."""
+    """TD3 / DDPG hyper-parameters (section 4; docs/paper.md, "Replay buffers and training")."""
 
     algo: str = "td3"
     """'td3' or 'ddpg'."""

@@ -1,4 +1,4 @@
-"""Constants fixed by the paper (Table 3) and SPEC.md. Units: metres, seconds, radians."""
+"""Constants fixed by the paper (Table 3) and its reading (docs/paper.md). Units: metres, seconds, radians."""
 
 import math
 

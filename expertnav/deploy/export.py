@@ -6,7 +6,7 @@
 - ``onnx_path``: one graph, input ``obs`` float32 ``(N, 24)`` (dynamic N), the raw observation of
   eq 15 (the actor's own input scaling, lidar / 10, delta / 10, theta / pi, is inside the graph);
   outputs ``action`` float32 ``(N, 2)`` in actor space ``(-1, 1)^2`` and ``cmd`` float32 ``(N, 2)``
-  = (v m/s, w rad/s) with ``v = (a0 + 1) / 2``, ``w = a1`` (SPEC "Robot, time and actions").
+  = (v m/s, w rad/s) with ``v = (a0 + 1) / 2``, ``w = a1`` (docs/paper.md, "Robot, time and actions").
 - ``onnx_path + ".json"``: the sidecar (:func:`sidecar`): observation layout, action mapping,
   lidar binning and bagging, thresholds, coefficients, expertnav version and the source run.
 

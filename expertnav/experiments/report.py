@@ -124,7 +124,8 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
     md = ["# expertnav: the paper's comparison\n",
           f"{seeds} seed(s) per method, {steps} env steps each (their train.steps); mean ± S.D. over seeds. "
           f"Paper numbers from Cimurs & Merchán-Cruz "
-          f"(Sensors 2022), Tables 3-5. r1 and r2 are *candidates* for the paper's refs [38], [39] (SPEC).\n",
+          f"(Sensors 2022), Tables 3-5. r1 and r2 are *candidates* for the paper's refs [38], [39] "
+          f"(docs/paper.md, \"Baseline rewards\").\n",
           "## Expert feature coefficients (Table 3)\n", _coefficients_table(demos), ""]
     # success rates
     rows = []

@@ -1,7 +1,7 @@
-"""Expert feature coefficients o_v, o_w, phi_v, phi_w (paper eqs 2-9, SPEC "Expert feature
-coefficients"), fitted from demonstration samples two ways.
+"""Expert feature coefficients o_v, o_w, phi_v, phi_w (paper eqs 2-9; docs/paper.md,
+"Expert feature coefficients"), fitted from demonstration samples two ways.
 
-The one-parameter models (eqs 2-5, magnitudes as SPEC reads them)::
+The one-parameter models (eqs 2-5, magnitudes as docs/paper.md reads them)::
 
     v   = o_v * l_min          |w| = o_w / l_min
     v   = phi_v / |theta|       w  = phi_w * theta
@@ -21,7 +21,7 @@ Guards (so nothing produces inf or NaN):
   limit, and is kept); samples with l_min < ``L_MIN_EPS`` (0.01 m, i.e. at zero) or non-finite
   values are left out of the two obstacle fits (o_v, o_w), in both methods.
 - 1/theta and 1/|theta| only appear over samples with |theta| >= ``THETA_MIN`` (0.05 rad): the
-  ratio mean of phi_w (SPEC) and the least squares of phi_v use that exclusion (not a
+  ratio mean of phi_w (docs/paper.md) and the least squares of phi_v use that exclusion (not a
   max(|theta|, eps) clamp, which would let a few near-zero headings dominate sum(x^2)). The
   ratio mean of phi_v (a product) and the least squares of phi_w use all samples.
 - A coefficient with no usable sample (or sum(x^2) = 0) is 0.0, with a warning.

@@ -17,7 +17,7 @@ from expertnav.core.constants import PAPER_COEFFICIENTS, R_COLLISION, R_GOAL
 
 Immediate = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 REGISTRY: dict[str, Callable[..., Immediate]] = {}
-CANDIDATES = ("r1", "r2")  #: rewards of refs [38], [39] reconstructed as candidates (SPEC)
+CANDIDATES = ("r1", "r2")  #: refs [38], [39] reconstructed as candidates (docs/paper.md, "Baseline rewards")
 
 
 def register(name: str):
@@ -36,7 +36,7 @@ def _state(obs: np.ndarray):
 
 @register("expert")
 def expert_reward(o_v: float, o_w: float, phi_v: float, phi_w: float) -> Immediate:
-    """Eqs 10-14, normalized to [-1, 1] as SPEC reads them."""
+    """Eqs 10-14, normalized to [-1, 1] (docs/paper.md, "Expert-feature reward")."""
 
     def r(obs, vw, next_obs):
         l_min, _, theta = _state(obs)
@@ -72,13 +72,13 @@ def hc_obs_reward(**_) -> Immediate:
 
 @register("r1")
 def r1_reward(**_) -> Immediate:
-    """Candidate for ref [38] (SPEC): heading alignment, 1 - 2 sqrt(|theta| / pi)."""
+    """Candidate for ref [38] (docs/paper.md, "Baseline rewards"): heading alignment, 1 - 2 sqrt(|theta| / pi)."""
     return lambda obs, vw, next_obs: 1.0 - 2.0 * np.sqrt(np.abs(_state(obs)[2]) / np.pi)
 
 
 @register("r2")
 def r2_reward(**_) -> Immediate:
-    """Candidate for ref [39] (SPEC): progress to the goal, 30 (delta_t - delta_{t+1})."""
+    """Candidate for ref [39] (docs/paper.md, "Baseline rewards"): progress to the goal, 30 (delta_t - delta_{t+1})."""
     return lambda obs, vw, next_obs: 30.0 * (_state(obs)[1] - _state(next_obs)[1])
 
 

@@ -77,7 +77,7 @@ def test_onnx_matches_torch(run_dir, exported):
     assert a_onnx.shape == (4000, 2) and a_onnx.dtype == np.float32
     np.testing.assert_allclose(a_onnx, a_torch, rtol=0, atol=1e-5)
     np.testing.assert_allclose(cmd_onnx, action_to_command(a_torch), rtol=0, atol=1e-5)
-    # the mapping of SPEC: v = (a0 + 1) / 2 in [0, 1], w = a1 in [-1, 1]
+    # the mapping of docs/paper.md, "Robot, time and actions": v = (a0 + 1) / 2 in [0, 1], w = a1 in [-1, 1]
     np.testing.assert_allclose(cmd_onnx[:, 0], (a_onnx[:, 0] + 1) / 2, atol=1e-6)
     np.testing.assert_array_equal(cmd_onnx[:, 1], a_onnx[:, 1])
     assert (cmd_onnx[:, 0] >= -1e-6).all() and (cmd_onnx[:, 0] <= 1 + 1e-6).all()  # ORT tanh: 1 ulp past 1

@@ -1,4 +1,4 @@
-"""TD3 (Fujimoto et al. 2018) and DDPG over the networks of Tables 1-2 (section 4, SPEC).
+"""TD3 (Fujimoto et al. 2018) and DDPG over the Tables 1-2 networks (docs/paper.md, "Replay buffers and training").
 
 One update (batch of B transitions, actions in actor space ``[-1, 1]^2``):
 

@@ -2,7 +2,7 @@
 
 Every array is batched over environments; N = 1 is the smallest batch. Per step: exact unicycle
 integration over dt, a ray cast of 180 beams against every obstacle (static and moved cubes),
-counter-based range noise, bagging into 20 bags, and the episode-end checks of SPEC:
+counter-based range noise, bagging into 20 bags, and the episode-end checks (docs/paper.md, "Robot, time and actions"):
 goal when delta < 0.3 m; collision when l_min < 0.3 m or the 0.25 m body overlaps an obstacle
 (the lidar is blind behind the robot) or its centre is inside a closed obstacle; truncation at
 ``max_steps``. There is no auto-reset: the caller resets finished environments with

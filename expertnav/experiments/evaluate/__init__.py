@@ -17,7 +17,7 @@ beside it (``eval.tmp-XXXX``) that replaces it at the end, ``summary.json`` last
 evaluation or none; temp folders of killed runs are removed by the next evaluation, and a folder
 holding other files is refused rather than replaced.
 
-Definitions (SPEC "Evaluation (Tables 4-5)"). Executed units: v = (a0 + 1) / 2 m/s, w = a1 rad/s
+Definitions (docs/paper.md, "Evaluation"). Executed units: v = (a0 + 1) / 2 m/s, w = a1 rad/s
 (the actor output clipped to [-1, 1] first, as the simulator clips the command).
 
 Table 4: the deterministic policy is run on the observation of every expert sample (all files

@@ -1,6 +1,6 @@
 """Expert demonstration files, schema version 1: the :class:`Demo` dataclass and its validator.
 
-One JSON file per trajectory (paper section 5.2, eq 1; SPEC "Expert demonstration files"). The
+One JSON file per trajectory (paper section 5.2, eq 1; docs/paper.md, "Expert demonstration files"). The
 full description is ``docs/demos.md``. In short::
 
     {"schema": 1, "world": "expert_hall", "world_seed": 7, "source": "scripted",
