@@ -107,7 +107,7 @@ class Trainer:
         self.recent = deque(maxlen=100)  # (end code, return) of the last episodes
         self._lines = False  # progress as plain lines (set by run() when stderr is not a TTY)
         self.window = self._new_window()
-        self.wall_offset = 0.0  # wall time of earlier sessions of this run
+        self.wall_offset = 0.0  # wall time of the processes that trained this run before a resume
         self.best: Optional[dict] = None  # {"success", "step", "actor"}: best on the validation pairs
         self.last_eval: Optional[dict] = None  # the evaluation at the checkpoint's step, if logged
         self.obs = None

@@ -237,8 +237,8 @@ class Critic(nn.Module):
 def _transposed_input_grad_from() -> float:
     """``in x out`` from which :meth:`StackedLinear.backward_` takes the input gradient as the
     transposed product ``(W g^T)^T``: 20 000 (the 36 -> 800 and 800 -> 600 layers) where torch runs
-    AVX-512 kernels (MKL ran it faster on the 2.0 GHz Xeon of sessions 4-8), never elsewhere (1.5x
-    slower than ``g W^T`` on an AMD EPYC with AVX2, session 9). Both give the same bits (tested)."""
+    AVX-512 kernels (MKL runs it faster there, measured on a 2.0 GHz Xeon), never elsewhere (1.5x
+    slower than ``g W^T`` on an AMD EPYC with AVX2). Both give the same bits (tested)."""
     return 20_000 if torch.backends.cpu.get_cpu_capability().startswith("AVX512") else math.inf
 
 
@@ -300,7 +300,7 @@ class StackedLinear(nn.Module):
         if self.out_features == 1 and self.n > 1 and self.weight.grad is not None:
             # (g^T x), written into the (n, in, 1) gradient as (n, 1, in), the same memory: MKL gives
             # x^T g's bits 8-15x faster this way round (its batched product with one output column is
-            # slow: 65 us for the critics' 600 -> 1 layer at B = 42, session 11)
+            # slow: 65 us for the critics' 600 -> 1 layer at B = 42 on an AMD EPYC)
             torch.bmm(grad_out.transpose(1, 2), x, out=self.weight.grad.view(self.n, 1, self.in_features))
         else:
             _write_grad(self.weight, torch.bmm, x.transpose(1, 2), grad_out)

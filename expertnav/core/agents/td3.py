@@ -83,7 +83,7 @@ def flatten_parameters(module: torch.nn.Module) -> Tensor:
     ``module.parameters()``), so one ``lerp_`` over two such tensors soft-updates a whole network.
     The tensor is placed so that its largest parameter starts on a cache line, as its gradient does
     in :func:`flatten_gradients` (the actor's 600 x 800 weight gradient, written across cache lines,
-    took 13-54% longer on an AMD EPYC, session 11); the layout, and so every elementwise kernel's
+    took 13-54% longer on an AMD EPYC); the layout, and so every elementwise kernel's
     result, is the same wherever it starts. Call after moving the module to its device (``.to()``
     would replace the views).
     """

@@ -16,7 +16,7 @@ def _same(a, b) -> bool:
 
 
 BAD = [
-    ({"Start": [1.0, 1.0, 0.0]}, "not known"),  # a typo that used to be ignored
+    ({"Start": [1.0, 1.0, 0.0]}, "not known"),  # a typo is refused, not ignored
     ({"goal": [np.nan, 1.0]}, "finite"),
     ({"start": [1.0, 1.0, np.inf]}, "finite"),
     ({"goal": [1.0, 2.0, 3.0]}, "row"),
