@@ -28,6 +28,7 @@ from expertnav.core.config import SimConfig
 from expertnav.core.constants import DT, ETA_DELTA, ETA_L, MAX_RANGE, N_BEAMS, OBS_DIM, ROBOT_RADIUS, V_MAX, W_MAX
 from expertnav.core.geometry import (Primitives, inside_shapes, mover_obstacle, mover_radius,
                                     obstacles_to_primitives, point_segment_distance)
+from expertnav.core.obs import wrap_angle  # numpy only, shared with the runtime (expertnav.core.obs)
 from expertnav.core.sim import kernels
 from expertnav.core.sim.lidar import bag_scan, cast_numpy, channel_slopes
 from expertnav.core.sim.noise import gaussian, normal_table, seed_key
@@ -53,13 +54,6 @@ def fixed_rows(x, k: int, width: int, name: str) -> Optional[np.ndarray]:
     if not np.isfinite(a).all():
         raise ValueError(f"{name} must be finite, got {a.tolist()}")
     return a
-
-
-def wrap_angle(x):
-    """Wrap angles to (-pi, pi]."""
-    r = np.pi - np.mod(np.pi - x, 2.0 * np.pi)
-    # np.mod rounds a tiny negative up to 2 pi (x just above pi + 2 k pi): that -pi is pi
-    return np.where(r == -np.pi, np.pi, r)[()]
 
 
 def unicycle(pose: np.ndarray, v: np.ndarray, w: np.ndarray, dt: float = DT) -> np.ndarray:

@@ -16,11 +16,11 @@ horizontal distance d, the min over the channels that return.
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 
-from expertnav.core.constants import MAX_RANGE, N_BAGS, N_BEAMS
+from expertnav.core.constants import MAX_RANGE, N_BEAMS
+from expertnav.core.obs import bag_scan  # noqa: F401  (re-exported; numpy only, shared with the runtime)
 
 #: beam angles relative to the heading, rad: centres of 1-deg bins over [-90, +90] deg
 BEAM_ANGLES = np.deg2rad(-90.0 + 0.5 + np.arange(N_BEAMS))
@@ -40,23 +40,6 @@ def channel_slopes(mode: str) -> np.ndarray:
     if mode == "3d":
         return np.tan(VLP16_ELEVATIONS)
     raise ValueError(f"lidar mode must be '2d' or '3d', got {mode!r}")
-
-
-def bag_scan(scan: np.ndarray, n_bags: int = N_BAGS) -> np.ndarray:
-    """Bag a scan (..., B) into ``n_bags`` equal consecutive groups, each the min (section 5.3).
-
-    NaN readings are skipped within their bag; a bag of only NaN is NaN.
-    """
-    scan = np.asarray(scan)
-    n = scan.shape[-1]
-    if n % n_bags:
-        raise ValueError(f"a scan of {n} beams does not split into {n_bags} equal bags")
-    bags = scan.reshape(*scan.shape[:-1], n_bags, n // n_bags)
-    if np.isnan(bags).any():
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            return np.nanmin(bags, axis=-1)
-    return bags.min(axis=-1)
 
 
 def _visible(d: np.ndarray, h: np.ndarray, z0: float, slopes: np.ndarray) -> np.ndarray:

@@ -23,7 +23,7 @@ from typing import Any, Iterable, Mapping, Optional, Sequence
 import numpy as np
 
 from expertnav.core.constants import DT, MAX_RANGE, N_BAGS, N_BEAMS, OBS_DIM, V_MAX, V_MIN, W_MAX, W_MIN
-from expertnav.core.sim.lidar import bag_scan
+from expertnav.core.obs import bag_scan
 
 SCHEMA_VERSION = 1
 SOURCES = ("keyboard", "joystick", "scripted", "rosbag")
