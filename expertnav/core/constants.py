@@ -1,6 +1,7 @@
 """Constants fixed by the paper (Table 3) and SPEC.md. Units: metres, seconds, radians."""
 
 import math
+import sys
 
 import numpy as np
 
@@ -34,9 +35,17 @@ def action_to_command(a):
     w = a[..., 1]
     if isinstance(a, np.ndarray):
         return np.stack([v, w], axis=-1)
-    import torch
+    return _array_namespace(a).stack([v, w], axis=-1)
 
-    return torch.stack([v, w], dim=-1)
+
+def _array_namespace(a):
+    """The library of array ``a`` (a torch tensor -> the torch module), without importing it: an
+    array of it exists, so it is imported already. This module imports numpy only, for the robot
+    runtime. An array with ``__array_namespace__`` (the Python array API) names its own."""
+    ns = getattr(a, "__array_namespace__", None)
+    if ns is not None:
+        return ns()
+    return sys.modules[type(a).__module__.partition(".")[0]]
 
 
 def command_to_action(vw):
