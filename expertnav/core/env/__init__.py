@@ -8,22 +8,16 @@ the ``max_episode_steps`` given to it); ``gymnasium.make_vec(..., vectorization_
 which makes it the simulator's ``max_steps``.
 """
 
-from expertnav.core.config import SimConfig
 from expertnav.core.env.nav_env import NavEnv, sparse_reward
 from expertnav.core.env.vector import NavVectorEnv
-
-ENV_ID = "expertnav/Nav-v0"
-MAX_EPISODE_STEPS = SimConfig().max_steps  #: the registered max_episode_steps (500)
+from expertnav.core.registration import ENV_ID, MAX_EPISODE_STEPS, register
 
 
 def register_envs() -> None:
-    """Register ``expertnav/Nav-v0`` (single env and native vector entry point)."""
+    """Register ``expertnav/Nav-v0`` (single env and native vector entry point); ``import expertnav``
+    does it already where Gymnasium is installed (:mod:`expertnav.core.registration`)."""
     import gymnasium
 
-    if ENV_ID not in gymnasium.registry:
-        gymnasium.register(id=ENV_ID, entry_point="expertnav.core.env.nav_env:NavEnv",
-                           vector_entry_point="expertnav.core.env.vector:NavVectorEnv",
-                           max_episode_steps=MAX_EPISODE_STEPS)
-
+    register(gymnasium)
 
 __all__ = ["ENV_ID", "MAX_EPISODE_STEPS", "NavEnv", "NavVectorEnv", "register_envs", "sparse_reward"]

@@ -60,3 +60,30 @@ def test_make_vec_refuses_disagreeing_lengths(kw):
 def test_bad_max_episode_steps_are_refused(m):
     with pytest.raises(ValueError, match="max_episode_steps must be an integer >= 1"):
         NavVectorEnv(2, max_episode_steps=m)
+
+
+def test_registered_length_is_the_simulators():
+    assert gym.spec(ENV_ID).max_episode_steps == SimConfig().max_steps
+
+
+def test_import_expertnav_registers_without_importing_gymnasium_or_the_env():
+    """``import expertnav`` loads neither Gymnasium nor the env (the robot runtime imports the
+    package); a later ``import gymnasium`` has the env registered, and make builds it."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys, expertnav\n"
+            "assert not [m for m in sys.modules if m == 'gymnasium' or m.startswith(('expertnav.core.env', "
+            "'expertnav.core.sim', 'gymnasium.', 'numba'))], sorted(sys.modules)\n"
+            "import gymnasium\n"
+            "assert 'expertnav.core.env' not in sys.modules\n"
+            "env = gymnasium.make('expertnav/Nav-v0')\n"
+            "obs, _ = env.reset(seed=0)\n"
+            "assert obs.shape == (24,) and env.spec.max_episode_steps == 500\n"
+            "assert type(gymnasium.__spec__.loader).__name__ != '_RegisterAfterImport'\n"
+            "assert not [f for f in sys.meta_path if type(f).__name__ == '_RegisterAfterImport']\n")
+    repo = str(Path(__file__).resolve().parents[3])
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env={"PYTHONPATH": repo, "PATH": "/usr/bin:/bin"}, cwd=repo)
+    assert out.returncode == 0, out.stderr
