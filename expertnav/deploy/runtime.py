@@ -1,8 +1,12 @@
 """Run a trained policy on a robot: raw scan, pose, goal and last command -> (v, w).
 
-``Policy(path)`` loads a policy checkpoint (``.pt`` file or run folder, see
-:mod:`expertnav.core.checkpoint`; runs the PyTorch actor) or an ONNX file written by
-:func:`expertnav.deploy.export.export_onnx` (runs it with onnxruntime). Then::
+``Policy(path)`` loads an ONNX file written by :func:`expertnav.deploy.export.export_onnx`
+(``expertnav export RUN --onnx policy.onnx``) and runs it with onnxruntime. This module imports
+numpy and onnxruntime only (``pip install 'expertnav[robot]'``): no torch, no simulator. A PyTorch
+checkpoint (``.pt`` file or run folder) is refused with a ValueError saying how to export it;
+:class:`expertnav.deploy.torch_policy.TorchPolicy` runs one directly, where torch is installed,
+with the same interface (:func:`expertnav.deploy.policies.load_policy` picks the class by file kind).
+Then::
 
     v, w = policy.act(ranges, angle_min, angle_increment, pose=(x, y, yaw), goal=(gx, gy),
                       last_cmd=(v_prev, w_prev))
@@ -16,9 +20,9 @@ builds the observation of eq 15 exactly as the simulator does (``BatchSim._sense
    LaserScan message says, unless ``over_range_free``; a bin with no valid reading takes its
    nearest neighbour's value, for gaps of at most ``MAX_GAP_DEG``). The scan frame is the robot frame
    (x forward, angles counter-clockwise, lidar at the body centre);
-2. bagged into 20 bags of 9 beams, each the min (:func:`expertnav.core.sim.lidar.bag_scan`);
+2. bagged into 20 bags of 9 beams, each the min (:func:`expertnav.core.obs.bag_scan`, as the simulator);
 3. delta = |goal - (x, y)|, theta = atan2(goal - (x, y)) - yaw wrapped to (-pi, pi]
-   (:func:`expertnav.core.sim.core.wrap_angle`); v_{t-1}, w_{t-1} = ``last_cmd`` clipped to
+   (:func:`expertnav.core.obs.wrap_angle`); v_{t-1}, w_{t-1} = ``last_cmd`` clipped to
    [0, 1] x [-1, 1] (the simulator keeps the executed, clipped command).
 
 Pose and goal must be in the same frame (e.g. both in ``odom``).
@@ -47,7 +51,6 @@ threshold 0.3 m, a state the policy never acted in. Refused:
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from pathlib import Path
@@ -57,8 +60,8 @@ import numpy as np
 
 from expertnav.core import constants as C
 from expertnav.core.scan import bin_readings, fill_empty_bins, longest_gap, valid_readings
-from expertnav.core.sim.core import wrap_angle
-from expertnav.core.sim.lidar import bag_scan
+from expertnav.core.obs import bag_scan, wrap_angle
+from expertnav.deploy.sidecar import INPUT_NAME, read_sidecar, sidecar_path
 
 MAX_NAN_FRACTION = 0.5  #: refuse a scan with more than this fraction of invalid (NaN) readings in the front 180 deg
 MIN_FRONT_COVERAGE = 0.5  #: refuse a scan whose valid readings span less than this fraction of the front 180 deg
@@ -191,47 +194,39 @@ def build_observation(ranges: Any, angle_min: float, angle_increment: float, pos
 
 
 # ----------------------------------------------------------------------------- policy
-def _read_sidecar(sp: Path, onnx_path: Path) -> dict:
-    """The sidecar ``sp`` of ``onnx_path``; ValueError if it is not JSON or describes another export
-    (its ``onnx_sha256`` is not the file's: a later export whose sidecar write failed, a copied file)."""
-    from expertnav.deploy.export import file_sha256
-
-    try:
-        meta = json.loads(sp.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ValueError(f"{sp}: not a JSON sidecar ({e})") from None
-    if not isinstance(meta, dict):
-        raise ValueError(f"{sp}: not a JSON sidecar (a {type(meta).__name__}, not an object)")
-    want = meta.get("onnx_sha256")
-    if want is not None and want != file_sha256(onnx_path):
-        raise ValueError(f"{sp} describes another export than {onnx_path} (its onnx_sha256 differs): "
-                         "export again with `expertnav export`, or remove the stale sidecar")
-    return meta
+def not_onnx_message(path: Path) -> str:
+    """Why :class:`Policy` refuses ``path`` (not an ``.onnx`` file), and what to do instead."""
+    what = "a run folder" if path.is_dir() else "not an .onnx file"
+    return (f"{path}: {what}; the robot runtime runs ONNX policies only: export it with "
+            f"`expertnav export {path} --onnx policy.onnx` and pass policy.onnx (a PyTorch checkpoint runs "
+            "with expertnav.deploy.torch_policy.TorchPolicy, where the train extra is installed)")
 
 
 class Policy:
-    """A deterministic policy loaded from a checkpoint (PyTorch) or an ONNX file (onnxruntime).
+    """A deterministic policy loaded from an ONNX file (onnxruntime).
 
-    ``backend`` is ``"torch"`` or ``"onnx"``; ``meta`` is the checkpoint's meta (config,
-    coefficients...) or the ONNX sidecar (``{}`` when the sidecar is missing).
+    ``backend`` is ``"onnx"``; ``meta`` is the ONNX sidecar (``{}`` when the sidecar is missing).
+    ``path`` must end in ``.onnx``: a PyTorch checkpoint or run folder raises ValueError (export it
+    with ``expertnav export RUN --onnx policy.onnx``, or run it with
+    :class:`expertnav.deploy.torch_policy.TorchPolicy`).
     """
+
+    backend = "onnx"
 
     def __init__(self, path: str | os.PathLike, threads: int = 1) -> None:
         self.path = Path(path)
-        if self.path.suffix.lower() == ".onnx":
-            self._init_onnx(threads)
-        else:
-            from expertnav.core.checkpoint import load_actor
-
-            self.actor, self.meta = load_actor(self.path)
-            self.backend = "torch"
+        if self.path.suffix.lower() != ".onnx":
+            raise ValueError(not_onnx_message(self.path))
+        self._init_onnx(threads)
 
     def _init_onnx(self, threads: int) -> None:
         if not self.path.is_file():
             raise FileNotFoundError(f"{self.path}: no such ONNX file")
-        import onnxruntime as ort
-
-        from expertnav.deploy.export import INPUT_NAME, sidecar_path
+        try:
+            import onnxruntime as ort
+        except ImportError as e:
+            raise ImportError(f"{self.path}: running an ONNX policy needs onnxruntime ({e}); "
+                              "install it with `pip install 'expertnav[robot]'`") from None
 
         so = ort.SessionOptions()
         so.intra_op_num_threads = max(1, int(threads))
@@ -248,11 +243,10 @@ class Policy:
         if "action" not in self._outputs:
             raise ValueError(f"{self.path}: no 'action' output (outputs: {self._outputs})")
         sp = sidecar_path(self.path)
-        self.meta = _read_sidecar(sp, self.path) if sp.is_file() else {}
+        self.meta = read_sidecar(sp, self.path) if sp.is_file() else {}
         dim = (self.meta.get("observation") or {}).get("dim", C.OBS_DIM)
         if dim != C.OBS_DIM:
             raise ValueError(f"{sp}: observation dim {dim}, this expertnav uses {C.OBS_DIM}")
-        self.backend = "onnx"
 
     # -- batched network calls
     def action(self, obs: np.ndarray) -> np.ndarray:
@@ -266,18 +260,15 @@ class Policy:
     def _run(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = np.ascontiguousarray(obs, dtype=np.float32)
         single = x.ndim == 1
-        x = x.reshape(-1, C.OBS_DIM)
-        if self.backend == "onnx":
-            out = dict(zip(self._outputs, self.session.run(None, {self._input: x})))
-            a = np.asarray(out["action"], dtype=np.float32)
-            cmd = np.asarray(out["cmd"], dtype=np.float32) if "cmd" in out else C.action_to_command(a)
-        else:
-            import torch
-
-            with torch.inference_mode():
-                at = self.actor(torch.from_numpy(x))
-                a, cmd = at.numpy(), C.action_to_command(at).numpy()
+        a, cmd = self._forward(x.reshape(-1, C.OBS_DIM))
         return (a[0], cmd[0]) if single else (a, cmd)
+
+    def _forward(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """float32 ``(N, 24)`` -> (action, cmd), float32 ``(N, 2)`` each."""
+        out = dict(zip(self._outputs, self.session.run(None, {self._input: x})))
+        a = np.asarray(out["action"], dtype=np.float32)
+        cmd = np.asarray(out["cmd"], dtype=np.float32) if "cmd" in out else C.action_to_command(a)
+        return a, cmd
 
     # -- raw inputs
     def observation(self, ranges: Any, angle_min: float, angle_increment: float, pose: Any, goal: Any,
@@ -310,4 +301,4 @@ class Policy:
         return goal_vector(pose, goal)[0] < C.ETA_DELTA
 
     def __repr__(self) -> str:
-        return f"Policy({str(self.path)!r}, backend={self.backend!r})"
+        return f"{type(self).__name__}({str(self.path)!r}, backend={self.backend!r})"

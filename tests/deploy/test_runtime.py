@@ -1,6 +1,15 @@
-"""Runtime Policy (issue 6): raw scan + pose + goal -> the simulator's observation -> (v, w)."""
+"""Runtime Policy (issue 6): raw scan + pose + goal -> the simulator's observation -> (v, w).
 
+The ONNX :class:`Policy` and the checkpoint's :class:`TorchPolicy` are held to the same checks; the
+runtime module itself imports numpy and onnxruntime only (checked in a fresh interpreter).
+"""
+
+import json
 import math
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +19,9 @@ from expertnav.core.agents import make_agent
 from expertnav.core.checkpoint import save_policy_checkpoint
 from expertnav.core.config import Config, SimConfig
 from expertnav.core.constants import MAX_RANGE, action_to_command
+from expertnav.deploy.policies import load_policy
 from expertnav.deploy.runtime import ObstacleTooClose, Policy, UnusableInput, binned_scan, build_observation
+from expertnav.deploy.torch_policy import TorchPolicy
 from expertnav.core.sim import BatchSim
 from expertnav.core.sim.lidar import bag_scan, cast_numpy, channel_slopes
 
@@ -46,7 +57,7 @@ def policy(request, policy_files):
     files, _ = policy_files
     if request.param not in files:
         pytest.skip("onnxruntime is not installed")
-    return Policy(files[request.param])
+    return Policy(files["onnx"]) if request.param == "onnx" else TorchPolicy(files["pt"])
 
 
 @pytest.fixture(scope="module")
@@ -270,3 +281,64 @@ def test_obstacle_inside_the_collision_threshold_stops(policy):
         policy.act(**kw)
     r[178:182] = 0.35
     policy.act(**_with(ranges=r))  # outside the threshold: a command
+
+
+# ----------------------------------------------------------------------------- file kinds
+def test_runtime_policy_refuses_a_checkpoint_and_says_how_to_export(policy_files):
+    files, _ = policy_files
+    pt = files["pt"]
+    for path in (pt, pt.parent.parent):  # the .pt file, the run folder
+        with pytest.raises(ValueError, match=r"ONNX policies only.*expertnav export .* --onnx policy\.onnx"):
+            Policy(path)
+
+
+def test_load_policy_picks_the_class_by_file_kind(policy_files):
+    files, _ = policy_files
+    for path in (files["pt"], files["pt"].parent.parent):
+        pol = load_policy(path)
+        assert isinstance(pol, TorchPolicy) and pol.backend == "torch"
+    if "onnx" not in files:
+        pytest.skip("onnxruntime is not installed")
+    pol = load_policy(files["onnx"])
+    assert type(pol) is Policy and pol.backend == "onnx"
+    obs = np.random.default_rng(0).uniform(0.0, 1.0, (5, 24)).astype(np.float32)
+    np.testing.assert_allclose(pol.command(obs), load_policy(files["pt"]).command(obs), rtol=0, atol=1e-5)
+
+
+HEAVY = ("torch", "numba", "scipy", "gymnasium", "matplotlib", "expertnav.core.sim", "expertnav.core.env",
+         "expertnav.core.checkpoint", "expertnav.core.agents")
+
+
+def test_runtime_imports_no_training_stack_and_acts_on_onnx(policy_files):
+    """In a fresh interpreter, ``import expertnav.deploy.runtime`` and acting on an exported ONNX
+    file load none of torch, numba, scipy, gymnasium, matplotlib or the simulator and env."""
+    files, actor = policy_files
+    if "onnx" not in files:
+        pytest.skip("onnxruntime is not installed")
+    code = textwrap.dedent(f"""
+        import json, math, sys
+        import numpy as np
+        import expertnav.deploy.runtime as rt
+        after_import = sorted(sys.modules)
+        pol = rt.Policy({str(files["onnx"])!r})
+        ranges = np.full(360, 4.0)
+        v, w = pol.act(ranges, -math.pi / 2, math.pi / 360, (1.0, 2.0, 0.3), (4.0, 3.0), (0.2, -0.1))
+        print(json.dumps({{"after_import": after_import, "after_act": sorted(sys.modules), "vw": [v, w],
+                           "obs": pol.observation(ranges, -math.pi / 2, math.pi / 360, (1.0, 2.0, 0.3), (4.0, 3.0),
+                                                  (0.2, -0.1)).tolist()}}))
+    """)
+    repo = str(Path(__file__).resolve().parents[2])
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env={"PYTHONPATH": repo, "PATH": "/usr/bin:/bin"}, cwd=repo)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    for when in ("after_import", "after_act"):
+        loaded = [m for m in res[when] if any(m == h or m.startswith(h + ".") for h in HEAVY)]
+        assert loaded == [], f"{when}: {loaded}"
+    assert "onnxruntime" in res["after_act"]
+    obs = np.asarray(res["obs"], dtype=np.float32)
+    with torch.no_grad():
+        ref = action_to_command(actor(torch.from_numpy(obs[None]))).numpy()[0]
+    v, w = res["vw"]
+    assert v > 0.0 or w != 0.0  # a command, not a stop
+    np.testing.assert_allclose([v, w], np.clip(ref, [0.0, -1.0], [1.0, 1.0]), rtol=0, atol=1e-5)

@@ -120,13 +120,16 @@ def _init_node(rospy: Any, node_name: str) -> None:
 
 def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: str = "expertnav",
              scan_yaw_offset: Optional[float] = None, over_range_free: Optional[bool] = None) -> None:
-    """Run the node until ROS shuts down. ``policy``: a path or an :class:`expertnav.deploy.runtime.Policy`.
+    """Run the node until ROS shuts down. ``policy``: a path (:func:`expertnav.deploy.policies.load_policy`:
+    an ``.onnx`` file, or a checkpoint / run folder where torch is installed) or a
+    :class:`expertnav.deploy.runtime.Policy`.
     ``scan_yaw_offset`` (rad) / ``over_range_free``: None reads the private parameters
     ``~scan_yaw_offset`` (default 0) / ``~over_range_is_free`` (default false).
 
     With no master it waits for one; Ctrl-C then raises ``rospy.ROSInterruptException`` (a
     KeyboardInterrupt) naming the master URI (see :func:`_init_node`). A ``rate`` other than the
     simulator's 1 / dt = 10 Hz is allowed with a warning: the policy was trained at 10 Hz."""
+    from expertnav.deploy.policies import load_policy
     from expertnav.deploy.ros import import_rospy
     from expertnav.deploy.runtime import Policy
 
@@ -141,7 +144,7 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
     from sensor_msgs.msg import LaserScan
     from std_msgs.msg import Bool, String
 
-    pol = policy if isinstance(policy, Policy) else Policy(policy)
+    pol = policy if isinstance(policy, Policy) else load_policy(policy)  # .onnx: no torch
     _init_node(rospy, node_name)
     name = {k: rospy.get_param(f"~{k}_topic", d) for k, d in (
         ("scan", "/scan"), ("odom", "/odom"), ("goal", "/move_base_simple/goal"), ("cmd", "/cmd_vel"),

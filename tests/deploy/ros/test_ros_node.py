@@ -38,6 +38,7 @@ from expertnav.core.config import Config, SimConfig
 from expertnav.core.constants import action_to_command
 from expertnav.deploy.ros.controller import ControlOutput, Controller
 from expertnav.deploy.ros.node import StopGate, goal_fields, odom_fields, scan_fields, yaw_from_quaternion
+from expertnav.deploy.policies import load_policy
 from expertnav.deploy.runtime import Policy
 
 REPO = Path(__file__).resolve().parents[3]
@@ -67,18 +68,27 @@ def go_to_goal_actor(turn_gain: float = 2.0, v_max: float = 0.6, v_slope: float 
 
 
 @pytest.fixture(scope="module")
-def policy_path(tmp_path_factory):
-    """The go-to-goal actor as a checkpoint, exported to ONNX where onnxruntime is installed."""
+def policy_files(tmp_path_factory):
+    """The go-to-goal actor as a run folder with a checkpoint ("run"), exported to ONNX ("onnx")
+    where onnxruntime is installed."""
     d = tmp_path_factory.mktemp("gtg")
-    ckpt = save_policy_checkpoint(d / "checkpoints" / "latest.pt", go_to_goal_actor(), Config(), None)
+    save_policy_checkpoint(d / "checkpoints" / "latest.pt", go_to_goal_actor(), Config(), None)
+    files = {"run": d}
     try:
         import onnxruntime  # noqa: F401
 
         from expertnav.deploy.export import export_onnx
 
-        return export_onnx(d, d / "go_to_goal.onnx")
+        files["onnx"] = export_onnx(d, d / "go_to_goal.onnx")
     except ImportError:
-        return ckpt
+        pass
+    return files
+
+
+@pytest.fixture(scope="module")
+def policy_path(policy_files):
+    """The ONNX export where onnxruntime is installed, else the run folder."""
+    return policy_files.get("onnx", policy_files["run"])
 
 
 def empty_world():
@@ -201,7 +211,7 @@ def test_controller_goal_reached_latches():
 
 
 def test_controller_refuses_unusable_and_frame_mismatch(policy_path):
-    c, clock = _fed(Policy(policy_path))
+    c, clock = _fed(load_policy(policy_path))
     c.set_goal(3.0, 0.0, frame="odom")
     assert c.step().status == "driving"
     c.update_scan(np.full(180, np.nan), -math.pi / 2, math.pi / 180)
@@ -229,7 +239,7 @@ def test_controller_goal_frame_without_odometry_frame_is_refused():
 
 
 def test_controller_stops_for_an_obstacle_inside_the_threshold(policy_path):
-    c, _ = _fed(Policy(policy_path))
+    c, _ = _fed(load_policy(policy_path))
     c.set_goal(3.0, 0.0, frame="odom")
     r = np.full(180, 5.0)
     r[88:92] = 0.2
@@ -279,7 +289,7 @@ def test_controller_closed_loop_in_simulator(policy_path):
     sim = BatchSim(empty_world(), 1, SimConfig(lidar_noise=0.0))
     sim.reset(start=[START], goal=[GOAL])
     clock = FakeClock()
-    c = Controller(Policy(policy_path), clock=clock)
+    c = Controller(load_policy(policy_path), clock=clock)
     c.set_goal(*GOAL)
     for step in range(200):
         c.update_scan(**sim_scan_message_fields(sim.scan[0]))
@@ -390,7 +400,12 @@ def _ros_session(tmp_path, peer: str):
 
 
 @pytest.mark.slow
-def test_ros_node_drives_fake_robot_to_goal(policy_path, tmp_path):
+@pytest.mark.parametrize("kind", ["onnx", "run"])
+def test_ros_node_drives_fake_robot_to_goal(policy_files, kind, tmp_path):
+    """--policy takes an ONNX export (the runtime, no torch) or a run folder (TorchPolicy)."""
+    if kind not in policy_files:
+        pytest.skip("onnxruntime is not installed")
+    policy_path = policy_files[kind]
     env, port, logs, master = _ros_session(tmp_path, "robot")
     node = None
     try:
