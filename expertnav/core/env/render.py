@@ -1,8 +1,16 @@
-"""Frames of the map, robot, lidar rays, goal and trail (PIL), and a pygame window for 'human'."""
+"""Frames of the map, robot, lidar rays, goal and trail (PIL), and a pygame window for 'human'.
+
+Without a display (no ``DISPLAY`` or ``WAYLAND_DISPLAY`` on Linux, no ``SDL_VIDEODRIVER``; or SDL
+cannot open a window) 'human' warns once (:class:`NoDisplayWarning`) and shows nothing: the env
+steps as it would with a window, so a headless machine can run a human-mode env (e.g. Gymnasium's
+``check_env``). ``SDL_VIDEODRIVER=dummy`` opens an invisible window instead.
+"""
 
 from __future__ import annotations
 
 import os
+import sys
+import warnings
 from typing import Optional
 
 import numpy as np
@@ -13,6 +21,18 @@ from expertnav.core.sim.lidar import BEAM_ANGLES
 from expertnav.core.worlds import World
 
 
+class NoDisplayWarning(UserWarning):
+    """render_mode='human' without a display: nothing is shown."""
+
+
+def display_available() -> bool:
+    """Whether SDL may open a window: a video driver is named, or a display is set, or the platform
+    draws without one (Windows, macOS)."""
+    if sys.platform in ("win32", "darwin") or os.environ.get("SDL_VIDEODRIVER"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
 class Renderer:
     """Draws env k of a BatchSim at ``px_per_m`` pixels per metre (y up)."""
 
@@ -21,6 +41,7 @@ class Renderer:
         self.s = px_per_m
         self.w, self.h = int(world.size[0] * px_per_m), int(world.size[1] * px_per_m)
         self._window = None
+        self._headless = False  #: 'human' without a display: warned once, shows nothing
 
     def _p(self, x, y):
         return (float(x) * self.s, self.h - float(y) * self.s)
@@ -49,19 +70,40 @@ class Renderer:
         return np.asarray(img)
 
     def show(self, frame: np.ndarray) -> None:
-        """Show a frame in a pygame window (needs a display, or SDL_VIDEODRIVER=dummy)."""
+        """Show a frame in a pygame window; without a display, warn once and show nothing (see the
+        module doc)."""
+        if self._window is None and not self._open_window(frame.shape[1], frame.shape[0]):
+            return
         import pygame
 
-        if self._window is None:
-            if not os.environ.get("DISPLAY") and not os.environ.get("SDL_VIDEODRIVER") and os.name != "nt":
-                raise RuntimeError("render_mode='human' needs a display (set DISPLAY), or use 'rgb_array'")
-            pygame.init()
-            self._window = pygame.display.set_mode((frame.shape[1], frame.shape[0]))
-            pygame.display.set_caption(f"expertnav: {self.world.name}")
         surf = pygame.surfarray.make_surface(np.transpose(frame, (1, 0, 2)))
         self._window.blit(surf, (0, 0))
         pygame.event.pump()
         pygame.display.flip()
+
+    def _open_window(self, width: int, height: int) -> bool:
+        """Open the window; False (after one :class:`NoDisplayWarning`) where there is no display."""
+        if self._headless:
+            return False
+        why = None if display_available() else "no DISPLAY, WAYLAND_DISPLAY or SDL_VIDEODRIVER is set"
+        if why is None:
+            try:
+                import pygame
+            except ImportError as e:
+                raise ImportError(f"render_mode='human' draws with pygame ({e}): pip install "
+                                  "'expertnav[teleop]', or use render_mode='rgb_array'") from None
+            pygame.init()
+            try:
+                self._window = pygame.display.set_mode((width, height))
+                pygame.display.set_caption(f"expertnav: {self.world.name}")
+                return True
+            except pygame.error as e:  # a display that SDL cannot open
+                pygame.display.quit()
+                why = f"SDL cannot open a window: {e}"
+        self._headless = True
+        warnings.warn(f"render_mode='human' has no display ({why}): nothing is shown; use render_mode='rgb_array' "
+                      "for frames, or SDL_VIDEODRIVER=dummy", NoDisplayWarning, stacklevel=5)
+        return False
 
     def close(self) -> None:
         if self._window is not None:

@@ -1,3 +1,6 @@
+import sys
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -80,4 +83,38 @@ def test_human_render_window_with_dummy_display(monkeypatch):
     env.reset(seed=0)
     env.step(np.array([0.0, 0.0]))
     assert env._renderer is not None and env._renderer._window is not None
+    env.close()
+
+
+def _headless(monkeypatch):
+    for var in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER", "MPLBACKEND"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+
+
+def test_check_env_passes_in_human_mode_without_a_display(monkeypatch):
+    """Headless, 'human' warns that nothing is shown instead of failing at reset, so Gymnasium's
+    own checker passes."""
+    from expertnav.core.env.render import NoDisplayWarning
+
+    _headless(monkeypatch)
+    env = gym.make("expertnav/Nav-v0", render_mode="human").unwrapped
+    with pytest.warns(NoDisplayWarning, match="render_mode='human' has no display"):
+        check_env(env)
+    env.close()
+
+
+def test_headless_human_render_warns_once_per_env_and_shows_nothing(monkeypatch):
+    from expertnav.core.env.render import NoDisplayWarning
+
+    _headless(monkeypatch)
+    env = NavEnv("training_arena", render_mode="human")
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        env.reset(seed=0)
+        for _ in range(3):
+            env.step(np.array([0.5, 0.0]))
+        assert env.render() is None
+    assert [w.category for w in rec] == [NoDisplayWarning]
+    assert env._renderer._window is None
     env.close()
