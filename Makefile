@@ -10,15 +10,16 @@ $(VENV)/bin/python:
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 
-$(VENV)/.core: pyproject.toml constraints.txt | $(VENV)/bin/python
-	$(PIP) -e .
+# the main job needs the training stack (the `train` extra); the base install is the robot runtime's
+$(VENV)/.train: pyproject.toml constraints.txt | $(VENV)/bin/python
+	$(PIP) -e '.[train]'
 	touch $@
 
 $(VENV)/.all: pyproject.toml constraints.txt | $(VENV)/bin/python
 	$(PIP) -e '.[all]'
-	touch $@ $(VENV)/.core
+	touch $@ $(VENV)/.train
 
-run: $(VENV)/.core
+run: $(VENV)/.train
 	$(VENV)/bin/expertnav run --out $(RUN_OUT)
 
 test: $(VENV)/.all

@@ -25,6 +25,18 @@ def _positive_int(text: str) -> int:
     return n
 
 
+#: the extra (pyproject.toml) that installs each optional top-level package a command may import
+EXTRA_OF = {**dict.fromkeys(("torch", "numba", "scipy", "gymnasium", "yaml", "matplotlib", "PIL", "tqdm",
+                             "tensorboard"), "train"),
+            "onnxruntime": "robot", "onnx": "export", "ray": "cluster", "pygame": "teleop", "rosbags": "ros",
+            "irsim": "bench", "stable_baselines3": "bench"}
+
+
+def missing_extra(e: ImportError) -> str | None:
+    """The extra that would install the package whose import raised ``e``; None if it is not one."""
+    return EXTRA_OF.get((getattr(e, "name", None) or "").partition(".")[0])
+
+
 # ----------------------------------------------------------------------------- handlers
 def _run(a):
     from expertnav.experiments.pipeline import main_job
@@ -298,6 +310,14 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         args.fn(args)
+    except ModuleNotFoundError as e:  # an extra is not installed: name it, no traceback
+        extra = missing_extra(e)
+        if extra is None or os.environ.get("EXPERTNAV_DEBUG"):
+            raise
+        cmd = " ".join(x for x in (args.cmd, getattr(args, "sub", None)) if x)
+        print(f"expertnav: error: `expertnav {cmd}` needs {e.name}, which is not installed: "
+              f"pip install 'expertnav[{extra}]'", file=sys.stderr)
+        return 2
     except (ValueError, OSError, RuntimeError) as e:  # bad input: a clear message, no traceback
         if os.environ.get("EXPERTNAV_DEBUG"):
             raise

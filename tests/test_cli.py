@@ -86,3 +86,41 @@ def test_bench_refuses_non_positive_updates(bench, updates, capsys):
     assert e.value.code == 2
     err = capsys.readouterr().err
     assert f"argument --updates: expected a positive integer, got '{updates}'" in err and "Traceback" not in err
+
+
+def _fresh(code: str, tmp_path):
+    """Run ``code`` in a fresh interpreter with this checkout on the path."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = str(Path(__file__).resolve().parents[1])
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=tmp_path,
+                          env={"PYTHONPATH": repo, "PATH": "/usr/bin:/bin"})
+
+
+def test_help_imports_no_training_stack(tmp_path):
+    """`expertnav --help` (and the CLI module) load neither torch nor the simulator: the CLI works
+    on a robot that has only the runtime installed."""
+    out = _fresh("import sys\nfrom expertnav.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+                 "heavy = ('torch', 'numba', 'scipy', 'gymnasium', 'matplotlib', 'yaml', 'expertnav.core.sim', "
+                 "'expertnav.core.env')\n"
+                 "print('LOADED', [m for m in sys.modules if any(m == h or m.startswith(h + '.') for h in heavy)])",
+                 tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "usage: expertnav" in out.stdout and "LOADED []" in out.stdout
+
+
+@pytest.mark.parametrize("argv, module, extra", [(["train", "--out", "r"], "torch", "train"),
+                                                 (["export", "r", "--onnx", "p.onnx"], "torch", "train"),
+                                                 (["fit", "d"], "yaml", "train"),
+                                                 (["worlds", "list"], "yaml", "train")])
+def test_missing_extra_is_one_line_naming_it(argv, module, extra, tmp_path):
+    """A command whose packages are not installed (blocked here) says which extra to install."""
+    out = _fresh(f"import sys\nsys.modules[{module!r}] = None\nfrom expertnav.cli import main\n"
+                 f"sys.exit(main({argv!r}))", tmp_path)
+    assert out.returncode == 2, out.stderr
+    want = f"expertnav: error: `expertnav {' '.join(argv[:2] if argv[0] == 'worlds' else argv[:1])}` needs {module}"
+    assert out.stderr.startswith(want), out.stderr
+    assert f"pip install 'expertnav[{extra}]'" in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1 and "Traceback" not in out.stderr
