@@ -30,6 +30,7 @@ def test_bundled_worlds_load_and_spawn():
      r"obstacles\[0\].size\[1\].*positive"),
     ({"name": "x", "size": [5, 5], "spawn": {"goal_distance": [3, 1]}}, r"goal_distance"),
     ({"name": "x", "size": [5, 5], "colour": "red"}, r"unknown key.*colour"),
+    ({"name": "x", "size": [int("9" * 400), 5]}, r"size\[0\]: expected a finite number, got an integer of 400 digits"),
 ])
 def test_validation_errors_name_file_and_key(data, match):
     with pytest.raises(WorldError, match=match):

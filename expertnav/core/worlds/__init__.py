@@ -78,9 +78,29 @@ class World:
 # loading and validation
 
 
+def _finite(v: int | float) -> bool:
+    """``math.isfinite``; an integer too large for a float (YAML and JSON allow any number of digits)
+    is not finite."""
+    try:
+        return math.isfinite(v)
+    except OverflowError:
+        return False
+
+
+def _num_text(v: Any) -> str:
+    """``v`` for an error message; an integer beyond the float range by its length, not its digits."""
+    if isinstance(v, int) and not isinstance(v, bool) and not _finite(v):
+        try:
+            n = len(str(abs(v)))
+        except ValueError:  # more digits than int -> str allows (sys.get_int_max_str_digits)
+            n = round(abs(v).bit_length() * math.log10(2))
+        return f"an integer of {n} digits (too large for a float)"
+    return repr(v)
+
+
 def _num(v: Any, where: str, positive: bool = False, nonneg: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise WorldError(f"{where}: expected a finite number, got {v!r}")
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not _finite(v):
+        raise WorldError(f"{where}: expected a finite number, got {_num_text(v)}")
     if positive and v <= 0:
         raise WorldError(f"{where}: expected a positive number, got {v!r}")
     if nonneg and v < 0:

@@ -65,7 +65,8 @@ def load_demo(path: str | Path) -> Demo:
         raise DemoError(f"{path}: cannot read: {e}", path=path) from None
     try:
         data = json.loads(text)
-    except (json.JSONDecodeError, RecursionError) as e:  # RecursionError: nested too deeply to parse
+    except (ValueError, RecursionError) as e:  # JSONDecodeError; an integer of more digits than int() takes
+        # (sys.get_int_max_str_digits); RecursionError: nested too deeply to parse
         raise DemoError(f"{path}: not valid JSON: {e}", path=path) from None
     demo = validate_demo_dict(data, where=str(path))
     demo.path = path

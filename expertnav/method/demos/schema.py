@@ -260,6 +260,39 @@ def _is_num(x: Any) -> bool:
     return type(x) in _NUM_TYPES
 
 
+def _finite(x: int | float) -> bool:
+    """``math.isfinite`` for a JSON number: an integer too large for a float (JSON allows any number
+    of digits; ``float()`` raises OverflowError) is not finite."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
+
+def _num_text(x: Any) -> str:
+    """``x`` for an error message; an integer beyond the float range by its length, not its digits."""
+    if type(x) is int and not _finite(x):
+        try:
+            n = len(str(abs(x)))
+        except ValueError:  # more digits than int -> str allows (sys.get_int_max_str_digits)
+            n = round(abs(x).bit_length() * math.log10(2))
+        return f"an integer of {n} digits (too large for a float)"
+    return _short(x)
+
+
+def _first_overflow(values: list) -> tuple[int, Optional[int], Any]:
+    """(sample index, element index or None, value) of the first number in a column of samples'
+    values (numbers or lists of numbers) that does not fit in a float."""
+    for i, v in enumerate(values):
+        if isinstance(v, list):
+            for j, x in enumerate(v):
+                if not _finite(x):
+                    return i, j, x
+        elif not _finite(v):
+            return i, None, v
+    raise AssertionError("no value overflows")  # only called after an OverflowError
+
+
 def _err(where: str, field: str, what: str, index: Optional[int] = None) -> DemoError:
     loc = f"samples[{index}].{field}" if index is not None else field
     return DemoError(f"{where}: {loc}: {what}", path=where, index=index, field=field)
@@ -272,13 +305,16 @@ def _header_vec(d: dict, key: str, n: int, where: str) -> tuple[float, ...]:
     for j, x in enumerate(v):
         if not _is_num(x):
             raise _err(where, f"{key}[{j}]", f"expected a number, got {_short(x)}")
-        if not math.isfinite(x):
-            raise _err(where, f"{key}[{j}]", f"expected a finite number, got {x!r}")
+        if not _finite(x):
+            raise _err(where, f"{key}[{j}]", f"expected a finite number, got {_num_text(x)}")
     return tuple(float(x) for x in v)
 
 
 def _short(x: Any) -> str:
-    r = repr(x)
+    try:
+        r = repr(x)
+    except ValueError:  # an int of more digits than int -> str allows
+        return f"an integer of about {round(abs(x).bit_length() * math.log10(2))} digits"
     return r if len(r) <= 60 else r[:57] + "..."
 
 
@@ -311,8 +347,8 @@ def validate_demo_dict(d: Any, where: str = "<memory>") -> Demo:
     start = _header_vec(d, "start", 3, where)
     goal = _header_vec(d, "goal", 2, where)
     dt = d["dt"]
-    if not _is_num(dt) or not math.isfinite(dt) or dt <= 0:
-        raise _err(where, "dt", f"expected a finite number > 0, got {_short(dt)}")
+    if not _is_num(dt) or not _finite(dt) or dt <= 0:
+        raise _err(where, "dt", f"expected a finite number > 0, got {_num_text(dt)}")
     layout = d["layout"]
     if not isinstance(layout, list) or not all(isinstance(o, dict) for o in layout):
         raise _err(where, "layout", f"expected a list of obstacle mappings, got {_short(layout)}")
@@ -360,7 +396,13 @@ def _validate_samples(raw: list, where: str) -> dict[str, np.ndarray]:
                 raise _err(where, f"{k}[{j}]", f"expected a number, got {_short(v[j])}", i)
     arrays: dict[str, np.ndarray] = {}
     for k in SAMPLE_KEYS:
-        a = np.array([s[k] for s in raw], dtype=np.float64)
+        col = [s[k] for s in raw]
+        try:
+            a = np.array(col, dtype=np.float64)
+        except OverflowError:  # an integer too large for a float
+            i, j, x = _first_overflow(col)
+            raise _err(where, k if j is None else f"{k}[{j}]", f"expected a finite number, got {_num_text(x)}",
+                       i) from None
         bad = ~np.isfinite(a)
         if bad.any():
             idx = np.argwhere(bad)[0]

@@ -141,6 +141,8 @@ def _header(key, value=None, delete=False):
     return f
 
 
+HUGE = int("9" * 400)  #: a JSON integer beyond the float range (Python parses it exactly)
+
 SAMPLE_CASES = [  # (mutation, sample index, field in the message, words in the message)
     (_del(2, "v"), 2, "v", "missing"),
     (_set(5, "w", "fast"), 5, "w", "expected a number"),
@@ -164,6 +166,9 @@ SAMPLE_CASES = [  # (mutation, sample index, field in the message, words in the 
     (_set(0, "v", -0.01), 0, "v", "outside [0.0, 1.0]"),
     (_set(6, "w", 1.0000001), 6, "w", "outside [-1.0, 1.0] rad/s"),
     (_set(7, "w", -2.0), 7, "w", "outside [-1.0, 1.0]"),
+    (_set(5, "v", HUGE), 5, "v", "expected a finite number, got an integer of 400 digits"),  # float() overflows
+    (_set(3, "t", -HUGE), 3, "t", "an integer of 400 digits"),
+    (_set_elem(6, "scan", 11, HUGE), 6, "scan[11]", "an integer of 400 digits"),
 ]
 
 
@@ -193,6 +198,9 @@ HEADER_CASES = [
     (_header("layout", {"a": 1}), "layout", "list of obstacle mappings"),
     (_header("samples", []), "samples", "non-empty list"),
     (_header("colour", "red"), "colour", "unknown header field"),
+    (_header("goal", [HUGE, 1.0]), "goal[0]", "an integer of 400 digits"),
+    (_header("dt", HUGE), "dt", "an integer of 400 digits"),
+    (_header("layout", [dict(CUBE, height=HUGE)]), "layout[0].height", "an integer of 400 digits"),
 ]
 
 
@@ -225,6 +233,31 @@ def test_deeply_nested_json_is_a_demo_error_naming_the_file(tmp_path):
     with pytest.raises(DemoError, match="1 of 2 demonstration files are invalid") as e:  # the folder lists it
         load_demo_dir(tmp_path)
     assert [err.path for err in e.value.errors] == [p]
+
+
+def test_fit_on_a_huge_integer_is_one_line_naming_file_sample_and_field(tmp_path):
+    """`expertnav fit` on a folder whose demo holds a 400-digit integer: the CLI's one-line error
+    (the folder's list of bad files) names the file, the sample index and the field; no traceback
+    (it ended in an OverflowError). An integer too long even for int() is a clear error as well."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    write_demo(synthetic_demo(T=8, seed=1), tmp_path / "demo_0000.json")
+    bad = _bad_file(tmp_path, _set(5, "v", HUGE), name="demo_0001.json")
+    long = tmp_path / "demo_0002.json"
+    long.write_text(bad.read_text().replace(str(HUGE), "9" * 5000))
+    repo = str(Path(__file__).resolve().parents[3])
+    out = subprocess.run([sys.executable, "-m", "expertnav.cli", "fit", str(tmp_path), "--out",
+                          str(tmp_path / "coefficients.yaml")], capture_output=True, text=True, timeout=120,
+                         cwd=tmp_path, env={"PYTHONPATH": repo, "PATH": "/usr/bin:/bin"})
+    assert out.returncode == 2, out.stderr
+    assert "Traceback" not in out.stderr and "OverflowError" not in out.stderr, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert lines[0].startswith(f"expertnav: error: {tmp_path}: 2 of 3 demonstration files are invalid")
+    assert f"{bad}: samples[5].v: expected a finite number, got an integer of 400 digits" in lines[1]
+    assert lines[2].startswith(f"  {long}: not valid JSON") and "digits" in lines[2]
+    assert len(lines) == 3 and not (tmp_path / "coefficients.yaml").exists()
 
 
 def test_world_seed_may_be_null(tmp_path):
