@@ -5,6 +5,7 @@ A world file (every key and default: docs/worlds.md)::
     name: training_arena
     description: free text        # optional, ignored
     size: [12.0, 12.0]            # metres; the map spans [0, W] x [0, H]
+    # map: site.yaml              # instead of size: a map_server map under the world (its frame, its extent)
     boundary: {thickness: 0.2, height: 2.0}   # optional walls around the edge
     obstacles:                    # static, each with a height (m, default 2.0) and an optional unique name
       - {type: wall, from: [x, y], to: [x, y], thickness: 0.15}
@@ -22,7 +23,8 @@ A world file (every key and default: docs/worlds.md)::
     start: [x, y, yaw]            # optional fixed start (scenarios), >= 0.25 m from obstacles
     goal: [x, y]                  # optional fixed goal (scenarios), >= 0.25 m from obstacles
 
-``load_world(name_or_path)`` validates the file and raises :class:`WorldError`, one line naming
+``load_world`` also takes a map_server map's own YAML file (a world whose static geometry is the
+map). ``load_world(name_or_path)`` validates the file and raises :class:`WorldError`, one line naming
 the file, the key and what was expected.
 """
 
@@ -33,10 +35,15 @@ import math
 from pathlib import Path
 from typing import Any, Optional
 
+import numpy as np
+
 from expertnav.core.constants import ROBOT_RADIUS
 from expertnav.core.geometry import clearance, obstacles_to_primitives
 from expertnav.core.shapes import DEFAULT_HEIGHT, Mover, Obstacle  # noqa: F401  (re-exported: worlds are made of them)
 from expertnav.core.worlds._schema import WorldError, _keys, _num, _vec, read_yaml
+from expertnav.core.worlds.grid import (DEFAULT_RESOLUTION, UNKNOWN_RULES, OccupancyGrid, cast_grid,  # noqa: F401
+                                        clearance_grid, rasterize)
+from expertnav.core.worlds.mapserver import is_map_yaml, load_map_server, save_map_server  # noqa: F401
 
 WORLDS_DIR = Path(__file__).parent
 SHAPES = ("wall", "segment", "box", "circle", "polygon")
@@ -51,6 +58,15 @@ class Spawn:
 
 @dataclasses.dataclass(frozen=True)
 class World:
+    """A world: the map's extent, its static geometry, movers, spawn rules and a fixed start / goal.
+
+    The map spans ``bounds`` = [x0, x0 + W] x [y0, y0 + H] with ``(x0, y0) = origin`` and
+    ``(W, H) = size``: [0, W] x [0, H] for a drawn world. A world over a map_server map (``grid``)
+    is in the map's own frame (the ROS ``map`` frame): ``origin`` and ``size`` are the box the
+    map's image covers, so the map's origin may be negative. Its static geometry is the grid's
+    blocked cells plus ``obstacles`` (drawn over the map, in the same frame).
+    """
+
     name: str
     size: tuple[float, float]
     obstacles: tuple[Obstacle, ...]
@@ -59,10 +75,18 @@ class World:
     start: Optional[tuple[float, float, float]] = None
     goal: Optional[tuple[float, float]] = None
     source: str = "<memory>"
+    origin: tuple[float, float] = (0.0, 0.0)  #: lower-left corner of the map, m
+    grid: Optional[OccupancyGrid] = None  #: a map_server map under the world (its static cells)
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(xmin, ymin, xmax, ymax) of the map, m."""
+        x0, y0 = self.origin
+        return float(x0), float(y0), float(x0 + self.size[0]), float(y0 + self.size[1])
 
     @property
     def regions(self) -> tuple[tuple[float, float, float, float], ...]:
-        return self.spawn.regions or ((0.0, 0.0, float(self.size[0]), float(self.size[1])),)
+        return self.spawn.regions or (self.bounds,)
 
     def with_obstacles(self, extra: tuple[Obstacle, ...]) -> "World":
         """A copy with ``extra`` static obstacles and no movers (e.g. a recorded cube layout)."""
@@ -141,22 +165,58 @@ def _mover(d: Any, where: str) -> Mover:
                  height=_num(d.get("height", 0.5), f"{where}.height", positive=True), count=count)
 
 
-def parse_world(data: Any, source: str = "<memory>") -> World:
-    """Validate a world mapping (as read from YAML) and build a :class:`World`."""
+_WORLD_KEYS = {"name", "size", "map", "boundary", "obstacles", "movers", "spawn", "start", "goal", "description"}
+
+
+def _map_key(spec: Any, w: str, base: Path) -> OccupancyGrid:
+    """``map: site.yaml`` or ``map: {file: site.yaml, unknown: free}``: the grid of a map_server
+    map, its path relative to ``base`` (the world file's folder)."""
+    if isinstance(spec, dict):
+        _keys(spec, {"file", "unknown"}, {"file"}, f"{w}: map")
+        file, unknown = spec["file"], spec.get("unknown", "occupied")
+        if unknown not in UNKNOWN_RULES:
+            raise WorldError(f"{w}: map.unknown: expected one of {list(UNKNOWN_RULES)}, got {unknown!r}")
+    else:
+        file, unknown = spec, "occupied"
+    if not isinstance(file, str) or not file:
+        raise WorldError(f"{w}: map: expected the path of a map_server YAML file (or {{file: PATH, unknown: free}}), "
+                         f"got {file!r}")
+    path = Path(file) if Path(file).is_absolute() else base / file
+    if not path.is_file():
+        raise WorldError(f"{w}: map: no map file {path}")
+    return load_map_server(path, unknown=unknown)
+
+
+def parse_world(data: Any, source: str = "<memory>", base: Optional[str | Path] = None) -> World:
+    """Validate a world mapping (as read from YAML) and build a :class:`World`. ``base``: the
+    folder a ``map:`` path is relative to (default: the folder of ``source``)."""
     w = source
-    _keys(data, {"name", "size", "boundary", "obstacles", "movers", "spawn", "start", "goal", "description"},
-          {"name", "size"}, w)
+    _keys(data, _WORLD_KEYS, {"name"}, w)
     if not isinstance(data["name"], str):
         raise WorldError(f"{w}: name: expected a string")
-    size = _vec(data["size"], 2, f"{w}: size", positive=True)
+    grid = None
+    if data.get("map") is not None:
+        if "size" in data:
+            raise WorldError(f"{w}: size: a world over a map takes its size from the map; leave size out")
+        if base is None:
+            base = Path(source).parent if source != "<memory>" else Path(".")
+        grid = _map_key(data["map"], w, Path(base))
+        x0, y0, x1, y1 = grid.bounds()
+        origin, size = (x0, y0), (x1 - x0, y1 - y0)
+    elif "size" not in data:
+        raise WorldError(f"{w}: missing key(s) ['size'] (or a 'map')")
+    else:
+        origin, size = (0.0, 0.0), _vec(data["size"], 2, f"{w}: size", positive=True)
+    bx0, by0 = origin
+    bx1, by1 = bx0 + size[0], by0 + size[1]
     obstacles = []
     if data.get("boundary") is not None:
         b = data["boundary"]
         _keys(b, {"thickness", "height"}, set(), f"{w}: boundary")
         th = _num(b.get("thickness", 0.2), f"{w}: boundary.thickness", positive=True)
         h = _num(b.get("height", DEFAULT_HEIGHT), f"{w}: boundary.height", positive=True)
-        W, H = size
-        for a, c in (((0, 0), (W, 0)), ((W, 0), (W, H)), ((W, H), (0, H)), ((0, H), (0, 0))):
+        for a, c in (((bx0, by0), (bx1, by0)), ((bx1, by0), (bx1, by1)), ((bx1, by1), (bx0, by1)),
+                     ((bx0, by1), (bx0, by0))):
             obstacles.append(Obstacle(type="wall", height=h, start=a, end=c, thickness=th))
     obs_list = data.get("obstacles", []) or []
     if not isinstance(obs_list, list):
@@ -177,9 +237,9 @@ def parse_world(data: Any, source: str = "<memory>") -> World:
         for i, r in enumerate(regions):
             if r[2] <= r[0] or r[3] <= r[1]:
                 raise WorldError(f"{w}: spawn.regions[{i}]: expected xmin < xmax and ymin < ymax")
-            if r[0] < 0 or r[1] < 0 or r[2] > size[0] or r[3] > size[1]:
+            if r[0] < bx0 or r[1] < by0 or r[2] > bx1 or r[3] > by1:
                 raise WorldError(f"{w}: spawn.regions[{i}]: {list(r)} is not inside the map "
-                                 f"[0, {size[0]:g}] x [0, {size[1]:g}]")
+                                 f"[{bx0:g}, {bx1:g}] x [{by0:g}, {by1:g}]")
     gd = _vec(sp.get("goal_distance", [1.5, 6.0]), 2, f"{w}: spawn.goal_distance", nonneg=True)
     if gd[1] < gd[0]:
         raise WorldError(f"{w}: spawn.goal_distance: expected [min, max] with min <= max")
@@ -187,11 +247,22 @@ def parse_world(data: Any, source: str = "<memory>") -> World:
                   goal_distance=gd)
     start = _vec(data["start"], 3, f"{w}: start") if data.get("start") is not None else None
     goal = _vec(data["goal"], 2, f"{w}: goal") if data.get("goal") is not None else None
+    grid_clear = clearance_grid(grid) if grid is not None and (start or goal) else None
     for key, point in (("start", start), ("goal", goal)):
         if point is not None:
-            _check_free(point[:2], size, obstacles, f"{w}: {key}")
+            _check_free(point[:2], (bx0, by0, bx1, by1), obstacles, grid, grid_clear, f"{w}: {key}")
     return World(name=data["name"], size=size, obstacles=tuple(obstacles), movers=movers, spawn=spawn,
-                 start=start, goal=goal, source=source)
+                 start=start, goal=goal, source=source, origin=origin, grid=grid)
+
+
+def world_from_map(path: str | Path, unknown: str = "occupied") -> World:
+    """The world of a map_server map on its own: named after the file, its static geometry the
+    map's blocked cells, its extent the image's, no movers, starts and goals drawn anywhere on it."""
+    path = Path(path)
+    grid = load_map_server(path, unknown=unknown)
+    x0, y0, x1, y1 = grid.bounds()
+    return World(name=path.stem, size=(x1 - x0, y1 - y0), obstacles=(), source=str(path), origin=(x0, y0),
+                 grid=grid)
 
 
 def _check_names(obs_list: list, w: str) -> None:
@@ -208,12 +279,17 @@ def _check_names(obs_list: list, w: str) -> None:
         seen[name] = i
 
 
-def _check_free(p: tuple[float, ...], size: tuple[float, ...], obstacles: list, where: str) -> None:
-    """A fixed start or goal lies in the map, at least the robot radius from every static obstacle."""
+def _check_free(p: tuple[float, ...], bounds: tuple[float, ...], obstacles: list, grid: Optional[OccupancyGrid],
+                grid_clear: Optional[np.ndarray], where: str) -> None:
+    """A fixed start or goal lies in the map, at least the robot radius from every static obstacle
+    (and from the map's blocked cells, by the clearance of the cell it is in)."""
     x, y = p
-    if not (0 <= x <= size[0] and 0 <= y <= size[1]):
-        raise WorldError(f"{where}: ({x:g}, {y:g}) is outside the map [0, {size[0]:g}] x [0, {size[1]:g}]")
+    x0, y0, x1, y1 = bounds
+    if not (x0 <= x <= x1 and y0 <= y <= y1):
+        raise WorldError(f"{where}: ({x:g}, {y:g}) is outside the map [{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]")
     c = float(clearance([x, y], obstacles_to_primitives(obstacles))[0])
+    if grid is not None:
+        c = min(c, float(grid.lookup(grid_clear, [x, y], 0.0 if grid.outside_blocks else np.inf)))
     if c < ROBOT_RADIUS:
         what = "inside an obstacle" if c == 0 else f"{c:.3f} m from an obstacle"
         raise WorldError(f"{where}: ({x:g}, {y:g}) is {what}; the robot (radius {ROBOT_RADIUS} m) needs "
@@ -238,9 +314,21 @@ def read_world_yaml(path: Path) -> Any:
 
 
 def load_world(name_or_path: str | Path) -> World:
-    """Load and validate a world by bundled name or path."""
+    """Load and validate a world by bundled name or path: a world file, or a map_server map's YAML
+    file (:func:`world_from_map`)."""
     path = world_path(name_or_path)
-    return parse_world(read_world_yaml(path), source=str(path))
+    data = read_world_yaml(path)
+    if is_map_yaml(data):
+        return world_from_map(path)
+    return parse_world(data, source=str(path))
+
+
+def export_map(name_or_path: str | Path, out_dir: str | Path, resolution: float = DEFAULT_RESOLUTION) -> Path:
+    """Write a world's static geometry as a map_server map, ``OUT_DIR/NAME.pgm`` and ``NAME.yaml``
+    (a '/' in the name becomes '__'); returns the YAML's path. Movers are left out."""
+    world = load_world(name_or_path)
+    safe = world.name.replace("/", "__").replace("\\", "__")
+    return save_map_server(rasterize(world, resolution), Path(out_dir) / f"{safe}.yaml")
 
 
 def list_worlds() -> list[str]:

@@ -19,9 +19,9 @@ END_LABELS = {"goal": "policy, reached goal", "collision": "policy, collision (X
 def _zoom(ax, world, pts: np.ndarray, pad: float = 1.0, min_span: float = 4.0) -> None:
     lo, hi = pts.min(axis=0) - pad, pts.max(axis=0) + pad
     c, span = (lo + hi) / 2, np.maximum(hi - lo, min_span)
-    W, H = world.size
-    lo = np.maximum(c - span / 2, [-0.3, -0.3])
-    hi = np.minimum(c + span / 2, [W + 0.3, H + 0.3])
+    x0, y0, x1, y1 = world.bounds
+    lo = np.maximum(c - span / 2, [x0 - 0.3, y0 - 0.3])
+    hi = np.minimum(c + span / 2, [x1 + 0.3, y1 + 0.3])
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
 
