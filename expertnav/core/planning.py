@@ -1,0 +1,220 @@
+"""Global planning on an occupancy grid, and the rule that turns a path into the policy's goal.
+
+**The planner** (:class:`GlobalPlanner`, :func:`plan_path`) finds a least-cost 8-connected cell
+path with scikit-image's ``skimage.graph.MCP_Geometric`` (a move costs its length times the mean
+of its two cells' costs) over the grid's clearance (:func:`expertnav.core.worlds.grid.clearance_grid`,
+m from each cell's centre to the nearest blocked cell):
+
+- clearance < ``radius`` (the robot's, 0.25 m): impassable, the body would touch;
+- ``radius`` <= clearance < ``radius + margin``: ``margin_cost`` per cell length (default 10), so
+  a path keeps ``radius + margin`` from obstacles wherever the map leaves room and goes through a
+  narrower passage, or leaves a start near a wall, only where nothing else connects;
+- elsewhere ``1 + clearance_weight * max(0, 1 - (clearance - radius - margin) / clearance_reach)``:
+  with the default weight 0 the shortest path, with a weight > 0 one that keeps further away.
+
+The cell path is then straightened wherever a straight line is no dearer (see
+``GlobalPlanner._shortcut``: the 8-connected staircase goes, the clearance the path kept stays)
+and, from the exact start to the exact goal, resampled to waypoints evenly spaced at most
+``spacing`` m apart: an (K, 2) array in world coordinates. A start or goal off the map, in an
+obstacle or closer to one than ``radius``, and a goal no passage connects to the start, are each
+a :class:`PlanningError` naming which.
+
+**Following a path** (:func:`lookahead_point`, :func:`strayed`): the goal handed to the policy is
+the point ``lookahead`` m (e.g. 2-3 m) along the path beyond the path point closest to the robot,
+and never past the path's end; a robot farther than a threshold from the path has strayed and
+should replan.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numpy as np
+
+from expertnav.core.constants import ROBOT_RADIUS
+from expertnav.core.worlds.grid import OccupancyGrid, clearance_grid
+
+DEFAULT_MARGIN = 0.1  #: m of clearance kept beyond the robot radius where the map leaves room
+DEFAULT_SPACING = 0.25  #: m between the waypoints of a planned path
+DEFAULT_LOOKAHEAD = 2.5  #: m along the path from the robot's closest point to the policy's goal
+DEFAULT_STRAY = 1.0  #: m from the path beyond which the robot has strayed
+
+
+class PlanningError(ValueError):
+    """No path: a start or goal off the map or in an obstacle, or an unreachable goal."""
+
+
+def _xy(p, what: str) -> tuple[float, float]:
+    a = np.asarray(p, dtype=np.float64).ravel()
+    if a.size < 2 or not np.isfinite(a[:2]).all():
+        raise PlanningError(f"{what}: expected finite [x, y] (or [x, y, yaw]), got {p!r}")
+    return float(a[0]), float(a[1])
+
+
+class GlobalPlanner:
+    """Shortest clear paths on one grid (module docstring); the costs are built once, so a
+    replan on the same grid costs one search."""
+
+    def __init__(self, grid: OccupancyGrid, radius: float = ROBOT_RADIUS, margin: float = DEFAULT_MARGIN,
+                 margin_cost: float = 10.0, clearance_weight: float = 0.0, clearance_reach: float = 1.0,
+                 spacing: float = DEFAULT_SPACING):
+        for name, v, ok in (("radius", radius, radius >= 0), ("margin", margin, margin >= 0),
+                            ("margin_cost", margin_cost, margin_cost >= 1),
+                            ("clearance_weight", clearance_weight, clearance_weight >= 0),
+                            ("clearance_reach", clearance_reach, clearance_reach > 0),
+                            ("spacing", spacing, spacing > 0)):
+            if not (math.isfinite(v) and ok):
+                raise ValueError(f"{name}: expected {'at least 1' if name == 'margin_cost' else 'a number >= 0'}"
+                                 f"{' (> 0)' if name in ('clearance_reach', 'spacing') else ''}, got {v!r}")
+        self.grid, self.radius, self.margin, self.spacing = grid, float(radius), float(margin), float(spacing)
+        self.clearance = clearance_grid(grid)
+        c = self.clearance
+        inflated = radius + margin
+        cost = 1.0 + clearance_weight * np.clip(1.0 - (c - inflated) / clearance_reach, 0.0, 1.0)
+        cost = np.where(c < inflated, float(margin_cost), cost)
+        self.costs = np.where(c < radius, np.inf, cost)
+
+    def _cell(self, p: tuple[float, float], what: str) -> tuple[int, int]:
+        g = self.grid
+        cell = g.world_to_cell(p)
+        x, y = p
+        if not g.contains(cell):
+            x0, y0, x1, y1 = g.bounds()
+            raise PlanningError(f"{what} ({x:g}, {y:g}) is outside the map [{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]")
+        c = float(self.clearance[cell[0], cell[1]])
+        if g.blocked[cell[0], cell[1]]:
+            raise PlanningError(f"{what} ({x:g}, {y:g}) is in an obstacle")
+        if c < self.radius:
+            raise PlanningError(f"{what} ({x:g}, {y:g}) is {c:.2f} m from an obstacle, closer than the robot "
+                                f"radius {self.radius:g} m")
+        return int(cell[0]), int(cell[1])
+
+    def plan(self, start, goal) -> np.ndarray:
+        """Waypoints (K, 2), m, from ``start`` to ``goal`` ([x, y] or a pose [x, y, yaw]), both included."""
+        from skimage.graph import MCP_Geometric
+
+        s, g = _xy(start, "start"), _xy(goal, "goal")
+        sc, gc = self._cell(s, "start"), self._cell(g, "goal")
+        mcp = MCP_Geometric(self.costs, fully_connected=True)
+        cum, _ = mcp.find_costs([sc], [gc])
+        if not np.isfinite(cum[gc]):
+            raise PlanningError(f"goal ({g[0]:g}, {g[1]:g}) cannot be reached from start ({s[0]:g}, {s[1]:g}): no "
+                                f"passage at least {2 * self.radius:g} m wide connects them")
+        cells = np.asarray(mcp.traceback(gc), dtype=np.int64)
+        corners = self._shortcut(cells, cum[cells[:, 0], cells[:, 1]])
+        pts = self.grid.cell_to_world(corners)
+        pts[0], pts[-1] = s, g  # the exact ends, not their cells' centres
+        if len(corners) == 1:
+            pts = np.array([s, g])
+        return resample_path(pts, self.spacing)
+
+    def _shortcut(self, cells: np.ndarray, cum: np.ndarray) -> np.ndarray:
+        """The corners of the cell path after straightening: going along it, a straight line from the
+        last corner replaces the cells up to the farthest one it reaches no dearer than the path
+        (the line's mean cell cost times its length, against the cumulative costs the search gave)
+        and through no cell dearer than the dearest of the stretch it replaces. This takes out the
+        8-connected path's staircase (up to 8% longer than a straight line) without coming nearer
+        the obstacles than the path did."""
+        from skimage.draw import line
+
+        costs = self.costs
+        seg_max = costs[cells[:, 0], cells[:, 1]]
+        keep = [0]
+        i, n = 0, len(cells)
+        while i < n - 1:
+            best, dearest = i + 1, max(seg_max[i], seg_max[i + 1])
+            for j in range(i + 2, n):
+                dearest = max(dearest, seg_max[j])
+                rr, cc = line(int(cells[i, 0]), int(cells[i, 1]), int(cells[j, 0]), int(cells[j, 1]))
+                c = costs[rr, cc]
+                if not (c.max() <= dearest and c.mean() * math.hypot(*(cells[j] - cells[i])) <= cum[j] - cum[i] + 1e-9):
+                    break
+                best = j
+            keep.append(best)
+            i = best
+        return cells[keep]
+
+
+def plan_path(grid: OccupancyGrid, start, goal, **kw) -> np.ndarray:
+    """``GlobalPlanner(grid, **kw).plan(start, goal)``: waypoints (K, 2) from start to goal."""
+    return GlobalPlanner(grid, **kw).plan(start, goal)
+
+
+# ---------------------------------------------------------------------------------------------
+# paths
+
+
+def _path(path) -> np.ndarray:
+    p = np.asarray(path, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 1 or not np.isfinite(p).all():
+        raise ValueError(f"expected a path of finite [x, y] points (K, 2), got shape {p.shape}")
+    return p
+
+
+def arc_lengths(path) -> np.ndarray:
+    """(K,) distance along the path to each of its points, m (0 first)."""
+    p = _path(path)
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+
+
+def point_at(path, s: float) -> np.ndarray:
+    """The point (2,) ``s`` m along the path, clipped to its ends."""
+    p = _path(path)
+    cum = arc_lengths(p)
+    s = min(max(float(s), 0.0), float(cum[-1]))
+    return np.array([np.interp(s, cum, p[:, 0]), np.interp(s, cum, p[:, 1])])
+
+
+def resample_path(path, spacing: float = DEFAULT_SPACING) -> np.ndarray:
+    """The path through points evenly spaced along it, at most ``spacing`` m apart, its first and
+    last points kept."""
+    p = _path(path)
+    cum = arc_lengths(p)
+    if cum[-1] == 0.0:
+        return p[:1].copy()
+    s = np.linspace(0.0, cum[-1], max(1, math.ceil(cum[-1] / spacing - 1e-9)) + 1)
+    return np.stack([np.interp(s, cum, p[:, 0]), np.interp(s, cum, p[:, 1])], axis=1)
+
+
+@dataclasses.dataclass(frozen=True)
+class PathPoint:
+    """The path point closest to the robot: ``s`` m along the path, ``point`` (2,), ``distance`` m away."""
+
+    s: float
+    point: np.ndarray
+    distance: float
+
+
+def closest_point(path, pose, s_min: float = 0.0) -> PathPoint:
+    """The path point closest to ``pose`` ([x, y] or [x, y, yaw]) among those at least ``s_min`` m
+    along it (pass the last ``s`` to keep a robot from jumping back where a path comes back on itself)."""
+    p = _path(path)
+    x, y = _xy(pose, "pose")
+    cum = arc_lengths(p)
+    if p.shape[0] == 1:
+        return PathPoint(0.0, p[0].copy(), float(math.hypot(x - p[0, 0], y - p[0, 1])))
+    a, d = p[:-1], np.diff(p, axis=0)
+    ll = (d * d).sum(axis=1)
+    t = np.clip(((x - a[:, 0]) * d[:, 0] + (y - a[:, 1]) * d[:, 1]) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    s = cum[:-1] + t * np.sqrt(ll)
+    lo = min(max(float(s_min), 0.0), float(cum[-1]))
+    s = np.maximum(s, lo)  # a segment ending before s_min offers only its part from s_min on
+    q = np.stack([np.interp(s, cum, p[:, 0]), np.interp(s, cum, p[:, 1])], axis=1)
+    dist = np.hypot(q[:, 0] - x, q[:, 1] - y)
+    k = int(np.argmin(dist))
+    return PathPoint(float(s[k]), q[k], float(dist[k]))
+
+
+def lookahead_point(path, pose, lookahead: float = DEFAULT_LOOKAHEAD, s_min: float = 0.0) -> np.ndarray:
+    """The goal (2,) to hand the policy: ``lookahead`` m along the path beyond the point closest to
+    the robot, never past the path's end (its last point, the final goal)."""
+    if not (math.isfinite(lookahead) and lookahead >= 0):
+        raise ValueError(f"lookahead: expected a distance >= 0, got {lookahead!r}")
+    near = closest_point(path, pose, s_min)
+    return point_at(path, near.s + lookahead)
+
+
+def strayed(path, pose, threshold: float = DEFAULT_STRAY, s_min: float = 0.0) -> bool:
+    """Whether the robot is more than ``threshold`` m from the path: time to plan again."""
+    return closest_point(path, pose, s_min).distance > threshold
+
