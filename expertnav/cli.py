@@ -27,7 +27,7 @@ def _positive_int(text: str) -> int:
 
 #: the extra (pyproject.toml) that installs each optional top-level package a command may import
 EXTRA_OF = {**dict.fromkeys(("torch", "numba", "scipy", "gymnasium", "yaml", "matplotlib", "PIL", "tqdm",
-                             "tensorboard"), "train"),
+                             "tensorboard", "skimage"), "train"),
             "onnxruntime": "robot", "onnx": "export", "ray": "cluster", "pygame": "teleop", "rosbags": "ros",
             "irsim": "bench", "stable_baselines3": "bench"}
 
@@ -60,6 +60,22 @@ def _worlds_show(a):
     from expertnav.core.plotting import save_world_png
 
     print(save_world_png(a.name, a.out))
+
+
+def _worlds_export_map(a):
+    from expertnav.core.worlds import export_map
+
+    print(export_map(a.name, a.out, resolution=a.resolution))
+
+
+def _positive_float(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        x = float("nan")
+    if not (x > 0 and x != float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return x
 
 
 def _bench_sim(a):
@@ -178,13 +194,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.set_defaults(fn=_drive)
 
-    w = sub.add_parser("worlds", help="list or draw the bundled worlds").add_subparsers(dest="sub", required=True)
+    w = sub.add_parser("worlds", help="list, draw or export the worlds").add_subparsers(dest="sub", required=True)
     s = w.add_parser("list")
     s.set_defaults(fn=_worlds_list)
-    s = w.add_parser("show")
-    s.add_argument("name")
-    s.add_argument("--out", default=None)
+    s = w.add_parser("show", help="draw a world, a world file or a map_server map (its YAML) to a PNG")
+    s.add_argument("name", help="a bundled name, a world file or a map_server map's YAML file")
+    s.add_argument("--out", default=None, help="default: runs/worlds/NAME.png")
     s.set_defaults(fn=_worlds_show)
+    s = w.add_parser("export-map", help="write a world's static obstacles as a map_server map (PGM + YAML)")
+    s.add_argument("name", help="a bundled name or a world file")
+    s.add_argument("--out", required=True, metavar="DIR", help="writes DIR/NAME.pgm and DIR/NAME.yaml")
+    s.add_argument("--resolution", type=_positive_float, default=0.05, help="m per cell (default 0.05)")
+    s.set_defaults(fn=_worlds_export_map)
 
     b = sub.add_parser("bench", help="benchmarks").add_subparsers(dest="sub", required=True)
     s = b.add_parser("sim", help="env-steps/s: single, batched 16/64/256, IR-SIM")

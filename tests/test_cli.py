@@ -16,6 +16,18 @@ def test_worlds_and_drive(tmp_path, capsys):
     assert png.stat().st_size > 2000
 
 
+def test_worlds_export_map_and_show_it(tmp_path, capsys):
+    assert main(["worlds", "export-map", "scenarios/corner_left", "--out", str(tmp_path), "--resolution", "0.1"]) == 0
+    y = capsys.readouterr().out.strip()
+    assert y.endswith(".yaml") and yaml.safe_load(open(y))["resolution"] == 0.1
+    png = tmp_path / "map.png"
+    assert main(["worlds", "show", y, "--out", str(png)]) == 0
+    assert png.stat().st_size > 2000
+    with pytest.raises(SystemExit) as e:
+        main(["worlds", "export-map", "training_arena", "--out", str(tmp_path), "--resolution", "0"])
+    assert e.value.code == 2 and "expected a positive number" in capsys.readouterr().err
+
+
 def test_collect_fit_stats(tmp_path, capsys):
     d = tmp_path / "demos"
     assert main(["demos", "collect", "--n", "3", "--seed", "2", "--out", str(d)]) == 0
@@ -114,7 +126,9 @@ def test_help_imports_no_training_stack(tmp_path):
 @pytest.mark.parametrize("argv, module, extra", [(["train", "--out", "r"], "torch", "train"),
                                                  (["export", "r", "--onnx", "p.onnx"], "torch", "train"),
                                                  (["fit", "d"], "yaml", "train"),
-                                                 (["worlds", "list"], "yaml", "train")])
+                                                 (["worlds", "list"], "yaml", "train"),
+                                                 (["worlds", "export-map", "training_arena", "--out", "d"], "skimage",
+                                                  "train")])
 def test_missing_extra_is_one_line_naming_it(argv, module, extra, tmp_path):
     """A command whose packages are not installed (blocked here) says which extra to install."""
     out = _fresh(f"import sys\nsys.modules[{module!r}] = None\nfrom expertnav.cli import main\n"
