@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+
 import numpy as np
 
 from expertnav.core.constants import ROBOT_RADIUS
