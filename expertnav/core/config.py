@@ -12,7 +12,7 @@ import re
 import types
 import typing
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any, Optional, Union
 
 import yaml
 
@@ -34,7 +34,7 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
     if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
             return None
-        errors = []
+        errors, fitting = [], []
         for a in args:
             if a is type(None):
                 continue
@@ -42,7 +42,11 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
                 return _coerce(value, a, where)
             except ConfigError as e:
                 errors.append(str(e))
-        raise ConfigError(errors[0] if errors else f"{where}: unexpected value {value!r}")
+                if isinstance(value, dict) == _takes_mapping(a):
+                    fitting.append(str(e))
+        # the error of the alternative the value was meant for: a mapping's is the dataclass's
+        # (its bad key named), anything else's the scalar's
+        raise ConfigError((fitting or errors or [f"{where}: unexpected value {value!r}"])[0])
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: expected a mapping, got {type(value).__name__}")
@@ -83,6 +87,11 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
     if isinstance(tp, type) and not isinstance(value, tp):
         raise ConfigError(f"{where}: expected {_type_name(tp)}, got {value!r}")
     return value
+
+
+def _takes_mapping(tp: Any) -> bool:
+    """Whether the annotation ``tp`` is read from a mapping (a dataclass or a dict)."""
+    return dataclasses.is_dataclass(tp) or typing.get_origin(tp) is dict
 
 
 def _at(where: str, text: str) -> str:
@@ -243,6 +252,28 @@ class RewardConfig:
 
 
 @dataclasses.dataclass
+class MLPNetworkConfig:
+    """Actor and critic MLPs in place of the networks of Tables 1-2 (``agent.network: {type: mlp,
+    hidden: [256, 256], layer_norm: true}``; expertnav.core.agents.mlp). The actor maps the
+    observation to the action through ``hidden`` and ends in tanh; the critic maps
+    concat(observation, action) to Q. Both scale their inputs as the paper networks do when
+    ``agent.scale_inputs``. Trained by the plain autograd TD3 / DDPG (expertnav.core.agents.autograd)."""
+
+    type: str = "mlp"
+    """The network kind: 'mlp'."""
+    hidden: tuple[int, ...] = (256, 256)
+    """Widths of the hidden layers, input side first; the same for the actor and the critic."""
+    layer_norm: bool = False
+    """LayerNorm after each hidden linear layer, before its ReLU."""
+
+    def validate(self) -> None:
+        if self.type != "mlp":
+            raise ValueError(f"type must be 'mlp', got {self.type!r}")
+        _require(len(self.hidden) >= 1 and all(h >= 1 for h in self.hidden), "hidden",
+                 "a non-empty list of widths >= 1", list(self.hidden))
+
+
+@dataclasses.dataclass
 class AgentConfig:
     """TD3 / DDPG hyper-parameters (section 4, SPEC: replay and training)."""
 
@@ -272,7 +303,13 @@ class AgentConfig:
     (elementwise), the critics' batched products over two or more members (each member's product
     stays on one thread) and, from 2, the actor's two big layers as products over two blocks of
     output features (expertnav.core.agents.threads). The rest runs on ``train.threads``. 1 turns it
-    off; the results are the same bit for bit either way (tests check it)."""
+    off; the results are the same bit for bit either way (tests check it). Paper networks only: the
+    plain agent of other networks runs on ``train.threads``."""
+    network: Union[str, MLPNetworkConfig] = "paper"
+    """The actor and critic networks: 'paper' (Tables 1-2, trained by the closed-form agent of
+    expertnav.core.agents.td3) or a mapping such as ``{type: mlp, hidden: [256, 256], layer_norm:
+    true}`` (:class:`MLPNetworkConfig`, trained by the plain autograd agent of
+    expertnav.core.agents.autograd). A stored config without this key is 'paper'."""
 
     def validate(self) -> None:
         if self.parallel_threads < 1:
@@ -290,6 +327,9 @@ class AgentConfig:
         _require(self.policy_delay >= 1, "policy_delay", ">= 1", self.policy_delay)
         _require(re.fullmatch(r"cpu|cuda(:\d+)?", self.device) is not None, "device",
                  "'cpu', 'cuda' or 'cuda:N'", self.device)
+        if isinstance(self.network, str) and self.network != "paper":
+            raise ValueError(f"network must be 'paper' or a mapping such as {{type: mlp, hidden: [256, 256]}}, "
+                             f"got {self.network!r}")
 
 
 @dataclasses.dataclass

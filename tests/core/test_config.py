@@ -2,7 +2,7 @@ import re
 
 import pytest
 
-from expertnav.core.config import Config, ConfigError, load_config, to_dict
+from expertnav.core.config import Config, ConfigError, MLPNetworkConfig, load_config, to_dict
 
 
 def test_defaults_are_the_papers():
@@ -104,6 +104,10 @@ BAD = [  # (section, key, value, what the message says after 'config.SECTION: ')
     ("agent", "policy_delay", 0, "policy_delay must be >= 1"),
     ("agent", "device", "tpu", "device must be 'cpu', 'cuda' or 'cuda:N', got 'tpu'"),  # was torch's message
     ("agent", "device", "cuda:x", "device must be 'cpu', 'cuda' or 'cuda:N'"),
+    ("agent", "network", "mlp", "network must be 'paper' or a mapping such as {type: mlp, "),
+    ("agent.network", "type", "rnn", "type must be 'mlp', got 'rnn'"),
+    ("agent.network", "hidden", [], r"hidden must be a non-empty list of widths >= 1, got \[\]"),
+    ("agent.network", "hidden", [256, 0], r"hidden must be a non-empty list of widths >= 1, got \[256, 0\]"),
     ("buffer", "capacity", 0, "capacity must be >= 1"),
     ("buffer", "capacity", 39, "capacity must be >= h_batch, got capacity 39 < h_batch 40"),  # 0 updates
     ("buffer", "h_batch", -1, "h_batch must be >= 0"),
@@ -172,3 +176,26 @@ def test_edge_values_stay_valid(overrides):
             if not isinstance(v, dict):
                 got = getattr(getattr(c, section), k)
                 assert (list(got) if isinstance(got, tuple) else got) == v
+
+
+def test_agent_network_is_paper_or_an_mlp_mapping(tmp_path):
+    assert Config().agent.network == "paper"
+    default = to_dict(Config())
+    assert default["agent"].pop("network") == "paper"  # the one key added to the stored config
+    assert "network" not in str(default)
+    p = tmp_path / "mlp.yaml"
+    p.write_text("agent: {network: {type: mlp, hidden: [256, 256], layer_norm: true}}\n")
+    c = load_config(p)
+    assert c.agent.network == MLPNetworkConfig(type="mlp", hidden=(256, 256), layer_norm=True)
+    assert to_dict(c)["agent"]["network"] == {"type": "mlp", "hidden": [256, 256], "layer_norm": True}
+    assert load_config(None, to_dict(c)) == c  # a stored config.yaml loads back
+    assert load_config(None, {"agent": {"network": {"hidden": [64]}}}).agent.network == \
+        MLPNetworkConfig(hidden=(64,), layer_norm=False)
+    # a mapping's error is the mapping's own, naming its key (not the string alternative's)
+    for bad, message in [({"hidden": 3}, r"agent\.network\.hidden: expected a list, got 3"),
+                         ({"widths": [3]}, r"agent\.network: unknown key\(s\) \['widths'\]"),
+                         ({"layer_norm": "yes"}, r"agent\.network\.layer_norm: expected true or false")]:
+        with pytest.raises(ConfigError, match=rf"^config\.{message}"):
+            load_config(None, {"agent": {"network": bad}})
+    with pytest.raises(ConfigError, match=r"^config\.agent\.network: expected a string, got 5"):
+        load_config(None, {"agent": {"network": 5}})
