@@ -1,4 +1,9 @@
-"""TD3 (Fujimoto et al. 2018) and DDPG over the networks of Tables 1-2 (section 4, SPEC).
+"""TD3 (Fujimoto et al. 2018) and DDPG over the networks of Tables 1-2 (section 4, SPEC), in closed form.
+
+This is the fast path of ``agent.network: paper``: the update of
+:class:`expertnav.core.agents.autograd.AutogradTD3` (the algorithm written plainly, for any
+networks), with every gradient of these exact layers written out by hand
+(``tests/core/agents/test_autograd.py`` checks the two agree, update for update).
 
 One update (batch of B transitions, actions in actor space ``[-1, 1]^2``):
 
@@ -466,15 +471,3 @@ class DDPG(OffPolicyAgent):
 
     def _policy_delay(self, cfg: AgentConfig) -> int:
         return 1
-
-
-AGENTS = {"td3": TD3, "ddpg": DDPG}
-
-
-def make_agent(cfg: AgentConfig, seed: int = 0) -> OffPolicyAgent:
-    """The agent named by ``cfg.algo`` ('td3' or 'ddpg'), initialised from ``seed``."""
-    try:
-        cls = AGENTS[cfg.algo]
-    except KeyError:
-        raise ValueError(f"unknown agent algo {cfg.algo!r}; expected one of {sorted(AGENTS)}") from None
-    return cls(cfg, seed)
