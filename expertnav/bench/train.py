@@ -5,8 +5,10 @@ Three learners do the same TD3 update (twin critics, smoothing, policy delay 2) 
 - ``ours``: :func:`expertnav.core.agents.make_agent` (closed-form gradients, stacked twin critic, fused
   Adam, flat soft update), called as the trainer calls it: ``update_many`` on the updates of one
   vector env step (:func:`updates_per_env_step`), which shares each pair's target pass;
-- ``naive``: the same networks written plainly (two :class:`Critic` modules, default Adam, a Python
-  loop soft update, the critic not frozen in the actor step);
+- ``naive``: the same networks under the plain autograd TD3 of
+  :class:`expertnav.core.agents.autograd.AutogradTD3` (two :class:`Critic` modules, default Adam, a
+  Python loop soft update, the critic not frozen in the actor step), one ``update`` at a time
+  (each reads its six stats back, as the trainer does);
 - ``sb3``: Stable-Baselines3's TD3 with its defaults and ``net_arch=[800, 600]`` (an MLP over the flat
   observation, not the paper's encoders), trained by its own ``.train()`` on a pre-filled buffer.
 
@@ -37,10 +39,9 @@ from typing import Callable, Optional
 import gymnasium as gym
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import nn
 
-from expertnav.core.agents import make_agent
+from expertnav.core.agents import AutogradTD3, make_agent
 from expertnav.core.agents.td3 import OffPolicyAgent
 from expertnav.core.agents.networks import Actor, Critic
 from expertnav.core.agents.threads import ThreadCount
@@ -86,47 +87,6 @@ class DummyNavEnv(gym.Env):
 
     def step(self, action):
         return np.zeros(OBS_DIM, np.float32), 0.0, False, False, {}
-
-
-class NaiveTD3:
-    """The textbook TD3 update over the paper's networks, without any of the speed-ups."""
-
-    def __init__(self, cfg: AgentConfig, seed: int = 0) -> None:
-        torch.manual_seed(seed)
-        self.cfg = cfg
-        self.actor, self.critic1, self.critic2 = Actor(), Critic(), Critic()
-        self.actor_t, self.critic1_t, self.critic2_t = Actor(), Critic(), Critic()
-        for t, s in ((self.actor_t, self.actor), (self.critic1_t, self.critic1), (self.critic2_t, self.critic2)):
-            t.load_state_dict(s.state_dict())
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
-        self.critic_opt = torch.optim.Adam(
-            list(self.critic1.parameters()) + list(self.critic2.parameters()), lr=cfg.critic_lr)
-        self.updates = 0
-
-    def update(self, batch: dict[str, np.ndarray]) -> torch.Tensor:
-        """One TD3 update; returns the critic loss (a tensor: no host sync in the timed loop)."""
-        cfg = self.cfg
-        obs, act, next_obs = (torch.as_tensor(batch[k]) for k in ("obs", "act", "next_obs"))
-        rew, done = (torch.as_tensor(batch[k]).unsqueeze(1) for k in ("rew", "done"))
-        self.updates += 1
-        with torch.no_grad():
-            noise = (torch.randn_like(act) * cfg.policy_noise).clamp(-cfg.noise_clip, cfg.noise_clip)
-            a2 = (self.actor_t(next_obs) + noise).clamp(-1, 1)
-            q_next = torch.min(self.critic1_t(next_obs, a2), self.critic2_t(next_obs, a2))
-            y = rew + cfg.discount * (1 - done) * q_next
-        loss = F.mse_loss(self.critic1(obs, act), y) + F.mse_loss(self.critic2(obs, act), y)
-        self.critic_opt.zero_grad()
-        loss.backward()
-        self.critic_opt.step()
-        if self.updates % cfg.policy_delay == 0:
-            actor_loss = -self.critic1(obs, self.actor(obs)).mean()
-            self.actor_opt.zero_grad()
-            actor_loss.backward()
-            self.actor_opt.step()
-            for t, s in ((self.actor_t, self.actor), (self.critic1_t, self.critic1), (self.critic2_t, self.critic2)):
-                for tp, p in zip(t.parameters(), s.parameters()):
-                    tp.data.mul_(1 - cfg.tau).add_(cfg.tau * p.data)
-        return loss.detach()
 
 
 class _PaperQNetwork(nn.Module):
@@ -189,8 +149,17 @@ def _ours(agent: OffPolicyAgent) -> Callable[[int], None]:
     return run
 
 
+def naive_agent(seed: int = 0) -> AutogradTD3:
+    """The ``naive`` learner: the plain autograd TD3 over the paper's :class:`Actor` and two
+    :class:`Critic` modules, initialised from ``seed``."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        actor, critics = Actor(), [Critic(), Critic()]
+    return AutogradTD3(actor, critics, AgentConfig(), seed)
+
+
 def _naive() -> Callable[[int], None]:
-    agent, sampler = NaiveTD3(AgentConfig(), seed=0), _sampler(1)
+    agent, sampler = naive_agent(0), _sampler(1)
 
     def run(k: int) -> None:
         for _ in range(k):

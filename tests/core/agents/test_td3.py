@@ -362,51 +362,6 @@ def test_fast_adam_matches_torch_fused_adam_bit_for_bit():
     assert [s["step"].item() for s in ours.state_dict()["state"].values()] == [6, 6]
 
 
-def _naive_copy(agent, cfg):
-    """The bench's plain autograd TD3 (sfujim's update) starting from the agent's weights."""
-    from expertnav.bench.train import NaiveTD3
-
-    ref = NaiveTD3(cfg)
-    ref.actor.load_state_dict(agent.actor.state_dict())
-    ref.actor_t.load_state_dict(agent.actor_target.state_dict())
-    for k, (c, c_t) in enumerate(((ref.critic1, ref.critic1_t), (ref.critic2, ref.critic2_t))):
-        c.load_state_dict(agent.critic.member(k).state_dict())
-        c_t.load_state_dict(agent.critic_target.member(k).state_dict())
-    return ref
-
-
-def _snapshot(agent):
-    return {"actor": agent.actor, "actor_target": agent.actor_target,
-            **{f"critic {k}": agent.critic.member(k) for k in range(2)},
-            **{f"critic_target {k}": agent.critic_target.member(k) for k in range(2)}}
-
-
-def test_update_equals_plain_autograd_td3():
-    """The closed-form gradients, the joint critic / target pass, the flat actor optimizer and the
-    foreach soft update together compute textbook TD3, update for update."""
-    cfg = AgentConfig(tau=0.1)  # a large tau, so that target errors would show
-    agent = make_agent(cfg, 0)
-    start = {w: _params(m) for w, m in _snapshot(agent).items()}
-    rng = np.random.default_rng(12)
-    with torch.random.fork_rng(devices=[]):
-        ref = _naive_copy(agent, cfg)
-        torch.set_rng_state(agent.noise_rng.get_state())  # its smoothing noise: the agent's stream
-        for _ in range(6):
-            batch = random_batch(rng)
-            info = agent.update(batch)
-            assert info["critic_loss"] == pytest.approx(ref.update(batch).item(), rel=1e-4)
-    refs = {"actor": ref.actor, "actor_target": ref.actor_t, "critic 0": ref.critic1, "critic 1": ref.critic2,
-            "critic_target 0": ref.critic1_t, "critic_target 1": ref.critic2_t}
-    for what, module in _snapshot(agent).items():
-        for name, r in refs[what].state_dict().items():
-            p, p0 = module.state_dict()[name], start[what][name]
-            # Adam amplifies float-rounding differences of near-zero gradients to a few entries
-            # of size ~lr, so compare whole tensors: the error is a tiny part of the step taken
-            err, moved = (p - r).norm().item(), (r - p0).norm().item()
-            assert moved > 0 or name == "scale.scale", (what, name)
-            assert err <= 1e-2 * moved + 1e-7, (what, name, err, moved)
-
-
 def test_per_parameter_optimizer_state_of_older_checkpoints_loads():
     """Checkpoints written before the actor's flat optimizer hold one Adam entry per parameter."""
     from expertnav.core.agents.td3 import flat_adam_state
