@@ -16,6 +16,7 @@ import json
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Optional
 
+from expertnav.core.config import Config, deep_update, to_dict
 from expertnav.core.fileio import atomic_write
 
 try:
@@ -68,11 +69,18 @@ def config_diff(a: Any, b: Any, prefix: str = "") -> list[str]:
     return [] if a == b else [prefix.rstrip(".") or "<config>"]
 
 
+def with_defaults(stored: Mapping) -> dict:
+    """A stored config dict with the keys it lacks at their defaults, as loading it gives them:
+    a run written before a key was added to the schema (``agent.network``) ran with its default."""
+    return deep_update(to_dict(Config()), dict(stored))
+
+
 def changed_keys(stored: Mapping, wanted: Mapping, allowed: tuple[str, ...] = RESUMABLE_CHANGES) -> str:
     """The keys where a run's ``stored`` config dict differs from the ``wanted`` one, those in
     ``allowed`` aside, as a phrase for an error message ('train.seed', or the first five and how
-    many more); '' when there are none."""
-    keys = [k for k in config_diff(stored, wanted) if k not in allowed]
+    many more); '' when there are none. Keys ``stored`` lacks count as their defaults
+    (:func:`with_defaults`)."""
+    keys = [k for k in config_diff(with_defaults(stored), wanted) if k not in allowed]
     return ", ".join(keys[:5]) + (f" and {len(keys) - 5} more" if len(keys) > 5 else "")
 
 

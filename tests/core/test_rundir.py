@@ -4,7 +4,8 @@ import sys
 
 import pytest
 
-from expertnav.core.rundir import config_diff, run_files, run_lock, trim_logs
+from expertnav.core.config import Config, to_dict
+from expertnav.core.rundir import changed_keys, config_diff, run_files, run_lock, trim_logs
 
 
 def test_config_diff_names_dotted_keys():
@@ -13,6 +14,20 @@ def test_config_diff_names_dotted_keys():
          "new": 1}
     assert config_diff(a, b) == ["env.sim.max_steps", "new", "train.steps"]
     assert config_diff(a, a) == []
+
+
+def test_keys_a_stored_config_lacks_count_as_their_defaults():
+    """A run written before ``agent.network`` existed ran the paper networks: it still resumes."""
+    wanted = to_dict(Config())
+    old = to_dict(Config())
+    del old["agent"]["network"]
+    assert changed_keys(old, wanted) == ""
+    mlp = to_dict(Config())
+    mlp["agent"]["network"] = {"type": "mlp", "hidden": [256, 256], "layer_norm": True}
+    assert changed_keys(old, mlp) == "agent.network" and changed_keys(mlp, wanted) == "agent.network"
+    assert changed_keys(mlp, mlp) == ""
+    old["train"]["seed"] = 3  # what it does hold still counts
+    assert changed_keys(old, wanted) == "train.seed"
 
 
 def test_run_files(tmp_path):
