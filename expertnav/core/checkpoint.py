@@ -7,9 +7,12 @@ with :func:`save_policy_checkpoint`; ``expertnav export``, :class:`expertnav.dep
 A policy checkpoint is a ``torch.save`` file holding a dict with at least:
 
 ``"format"``       ``"expertnav-policy/1"`` (this contract; absent in files from other writers)
-``"actor"``        the actor's ``state_dict()`` (:class:`expertnav.core.agents.networks.Actor`)
+``"actor"``        the actor's ``state_dict()``: of :func:`expertnav.core.agents.make_actor` of the
+                   config's ``agent`` (the paper's :class:`~expertnav.core.agents.networks.Actor`, or
+                   the :class:`~expertnav.core.agents.mlp.MLPActor` of ``config["agent"]["network"]``)
 ``"config"``       the resolved run config as a plain dict, ``expertnav.core.config.to_dict(Config)``
-                   (``config["agent"]["scale_inputs"]`` says how the actor scales its inputs)
+                   (``config["agent"]["scale_inputs"]`` says how the actor scales its inputs,
+                   ``config["agent"]["network"]`` which actor it is: 'paper' where it is missing)
 ``"coefficients"`` the expert-feature coefficients the reward used, ``{"o_v", "o_w", "phi_v",
                    "phi_w"}`` floats, or None (e.g. a baseline reward, or the paper's Table 3)
 ``"scale_inputs"`` bool, a copy of ``config["agent"]["scale_inputs"]`` (readable without a config)
@@ -82,7 +85,7 @@ def save_policy_checkpoint(path: str | os.PathLike, actor: torch.nn.Module, conf
                            coefficients: Optional[Mapping[str, float]] = None, **extra: Any) -> Path:
     """Write a policy checkpoint (see the module docstring) atomically; returns its path.
 
-    ``actor``: an :class:`~expertnav.core.agents.networks.Actor` (its weights are copied to the CPU).
+    ``actor``: the actor of ``config``'s ``agent.network`` (its weights are copied to the CPU).
     ``config``: a :class:`expertnav.core.config.Config` or its ``to_dict`` form. ``coefficients``: the
     reward's expert-feature coefficients or None. ``extra``: more keys to store (``step``,
     ``agent``...); they must not shadow the contract's keys.
@@ -150,13 +153,15 @@ def load_checkpoint(path: str | os.PathLike) -> dict:
 
 
 def load_actor(path: str | os.PathLike):
-    """Load the actor of a checkpoint (``.pt`` file or run folder) -> ``(Actor, meta)``.
+    """Load the actor of a checkpoint (``.pt`` file or run folder) -> ``(actor, meta)``.
 
-    The actor is on the CPU in eval mode with gradients off. ``meta`` is the checkpoint dict
+    The actor is the network the checkpoint's config names (``agent.network``; the paper's
+    :class:`~expertnav.core.agents.networks.Actor` without one), on the CPU in eval mode with
+    gradients off. ``meta`` is the checkpoint dict
     without the weights (``config``, ``coefficients``, ``scale_inputs``, ``expertnav_version``,
     the trainer's extra keys except ``agent``) plus ``path`` (str, the file read).
     """
-    from expertnav.core.agents.networks import Actor
+    from expertnav.core.agents import make_actor
 
     p = resolve_checkpoint(path)
     ckpt = load_checkpoint(p)
@@ -171,11 +176,13 @@ def load_actor(path: str | os.PathLike):
         scale = _scale_inputs(config)
     if scale is None:
         scale = True  # the AgentConfig default
-    actor = Actor(scale_inputs=bool(scale))
+    agent = _actor_config(config, bool(scale), p)
+    actor = make_actor(agent)
     try:
         actor.load_state_dict(state)
     except RuntimeError as e:
-        raise ValueError(f"{p}: actor weights do not fit expertnav's Actor: {e}") from None
+        raise ValueError(f"{p}: actor weights do not fit expertnav's {type(actor).__name__} "
+                         f"(agent.network {_network_name(agent.network)}): {e}") from None
     actor.eval().requires_grad_(False)
     meta = {k: v for k, v in ckpt.items() if k not in ("actor", "agent")}
     meta.setdefault("config", None)
@@ -183,3 +190,22 @@ def load_actor(path: str | os.PathLike):
     meta["scale_inputs"] = bool(scale)
     meta["path"] = str(p)
     return actor, meta
+
+
+def _actor_config(config: Optional[Mapping], scale: bool, p: Path):
+    """The :class:`~expertnav.core.config.AgentConfig` that builds a checkpoint's actor: its
+    config's ``agent.network`` ('paper' where the config or the key is missing) and ``scale``."""
+    from expertnav.core.config import AgentConfig, from_dict
+
+    try:
+        network = config["agent"].get("network", "paper")  # type: ignore[index, union-attr]
+    except (KeyError, TypeError, AttributeError):
+        network = "paper"
+    return from_dict(AgentConfig, {"scale_inputs": scale, "network": network}, where=f"{p}: config.agent")
+
+
+def _network_name(network: Any) -> str:
+    """'paper', or the mapping of an MLP network as its config writes it."""
+    from expertnav.core.config import to_dict
+
+    return repr(to_dict(network))

@@ -210,9 +210,9 @@ class Trainer:
                                step=self.step, updates=self.agent.updates)
         if self.best is None or self.best["step"] == self.step:
             return last_eval
-        from expertnav.core.agents.networks import Actor
+        from expertnav.core.agents import make_actor
 
-        actor = Actor(self.cfg.agent.scale_inputs)
+        actor = make_actor(self.cfg.agent)
         actor.load_state_dict(self.best["actor"])
         save_policy_checkpoint(ck / "latest.pt", actor, to_dict(self.cfg), self._coefficients(),
                                step=self.best["step"], selected="best validation success",

@@ -70,3 +70,35 @@ def test_saved_files_are_readable_by_others(tmp_path):
     finally:
         os.umask(old)
     assert not [f for f in os.listdir(tmp_path) if f.endswith(".tmp")]
+
+
+def test_the_actor_is_the_network_the_config_names(tmp_path):
+    """load_actor rebuilds the checkpoint's own network from its config's agent.network: the MLP
+    it names, the paper's Actor where the key (or the whole config) is missing."""
+    from expertnav.core.agents import MLPActor, make_actor
+    from expertnav.core.config import Config, MLPNetworkConfig, to_dict
+
+    cfg = Config()
+    cfg.agent.network = MLPNetworkConfig(hidden=(32, 16), layer_norm=True)
+    cfg.agent.scale_inputs = False
+    torch.manual_seed(1)
+    mlp = make_actor(cfg.agent)
+    p = save_policy_checkpoint(tmp_path / "mlp.pt", mlp, cfg)
+    actor, meta = load_actor(p)
+    assert isinstance(actor, MLPActor) and meta["scale_inputs"] is False
+    assert actor.state_dict().keys() == mlp.state_dict().keys()
+    assert all(torch.equal(v, mlp.state_dict()[k]) for k, v in actor.state_dict().items())
+    obs = torch.rand(3, 24) * 5
+    assert torch.equal(actor(obs), mlp(obs).detach())
+    old = to_dict(Config())
+    del old["agent"]["network"]  # a config stored before the key existed
+    for config in (old, None):
+        loaded, _ = load_actor(save_policy_checkpoint(tmp_path / "old.pt", Actor(), config))
+        assert type(loaded) is Actor
+    # weights of another network than the config names: an error that says which was expected
+    with pytest.raises(ValueError, match=r"do not fit expertnav's MLPActor \(agent.network \{'type': 'mlp'"):
+        load_actor(save_policy_checkpoint(tmp_path / "bad.pt", Actor(), cfg))
+    bad = to_dict(cfg)
+    bad["agent"]["network"] = {"type": "rnn"}
+    with pytest.raises(ValueError, match=r"bad2.pt: config.agent.network: type must be 'mlp'"):
+        load_actor(save_policy_checkpoint(tmp_path / "bad2.pt", Actor(), bad))

@@ -5,7 +5,7 @@ import pytest
 import torch
 import yaml
 
-from expertnav.core.config import ConfigError, load_config
+from expertnav.core.config import ConfigError, load_config, to_dict
 from expertnav.core.train import Trainer, train
 
 
@@ -244,3 +244,61 @@ def test_progress_in_a_log_file_is_one_line_per_record(tmp_path, monkeypatch, ca
     lines = [x for x in err.splitlines() if x.startswith("step ")]
     assert "\r" not in err and len(lines) == 4  # log_every 100 over 400 steps
     assert lines[-1].startswith("step 400/400: ") and "updates/s" in lines[-1]
+
+
+MLP_NETWORK = {"type": "mlp", "hidden": [64, 64], "layer_norm": True}
+
+
+def _mlp_cfg(tmp_path, **train_kw):
+    cfg = _cfg(tmp_path, **train_kw)
+    return load_config(None, {**to_dict(cfg), "agent": {**to_dict(cfg)["agent"], "network": MLP_NETWORK}})
+
+
+@pytest.mark.parametrize("device", ["cpu", pytest.param("cuda", marks=_CUDA)])
+def test_an_mlp_run_resumes_after_a_kill_as_if_uninterrupted(tmp_path, device):
+    """agent.network: an MLP (the plain autograd agent) trains, checkpoints, and a kill + --resume
+    logs the same metrics and TensorBoard events as the uninterrupted run; the run's policy (the
+    best-validated actor, rebuilt by the trainer) loads as that MLP."""
+    from expertnav.core.agents import AutogradTD3, MLPActor
+    from expertnav.core.checkpoint import load_actor
+
+    cfg = _mlp_cfg(tmp_path, steps=800, checkpoint_every=400, eval_every=200)
+    cfg.agent.device = device
+    full = tmp_path / "full"
+    summary = train(cfg, full, progress=False)
+    assert summary["updates"] == 700
+    _run_until_killed(Trainer(cfg, tmp_path / "r", progress=False), step=600)
+    train(cfg, tmp_path / "r", resume=True, progress=False)
+    assert _metrics(tmp_path / "r") == _metrics(full)
+    assert _tb_steps(tmp_path / "r") == _tb_steps(full)
+    assert yaml.safe_load((full / "config.yaml").read_text())["agent"]["network"] == MLP_NETWORK
+    for ck in ("latest.pt", "last.pt"):
+        actor, meta = load_actor(full / "checkpoints" / ck)
+        assert isinstance(actor, MLPActor) and meta["config"]["agent"]["network"] == MLP_NETWORK
+    t = Trainer(cfg, tmp_path / "r", progress=False)
+    assert isinstance(t.agent, AutogradTD3) and t.load()
+    last = torch.load(full / "checkpoints" / "last.pt", weights_only=False)["actor"]
+    assert all(torch.equal(v.cpu(), last[k]) for k, v in t.agent.actor.state_dict().items())
+    with pytest.raises(ConfigError, match="differs .* in agent.network"):
+        Trainer(_cfg(tmp_path, steps=800, checkpoint_every=400, eval_every=200), tmp_path / "r",
+                progress=False).load()
+
+
+def test_a_run_stored_before_agent_network_resumes(tmp_path):
+    """A run whose stored configs lack agent.network ran the paper networks: --resume continues it
+    (from its own config.yaml too) with the same results as the uninterrupted run."""
+    from expertnav.core.checkpoint import atomic_torch_save, torch_load
+    from expertnav.core.train import train_command
+
+    cfg = _cfg(tmp_path)
+    train(cfg, tmp_path / "full", progress=False)
+    out = tmp_path / "old"
+    _run_until_killed(Trainer(cfg, out, progress=False), step=300)  # after the checkpoint at 200
+    stored = yaml.safe_load((out / "config.yaml").read_text())
+    del stored["agent"]["network"]
+    (out / "config.yaml").write_text(yaml.safe_dump(stored, sort_keys=False))
+    st = torch_load(out / "checkpoints" / "state.pt", weights_only=False)
+    del st["config"]["agent"]["network"]
+    atomic_torch_save(st, out / "checkpoints" / "state.pt")
+    assert train_command(out=str(out), resume=True)["step"] == 400  # the run's own config.yaml
+    assert _metrics(out) == _metrics(tmp_path / "full")

@@ -229,3 +229,40 @@ def test_runtime_refuses_a_sidecar_of_another_export(run_dir, tmp_path, monkeypa
         Policy(out)
     ex.sidecar_path(out).unlink()
     assert Policy(out).meta == {}  # no sidecar at all: the network alone, as before
+
+
+@pytest.mark.parametrize("scale_inputs", [True, False])
+def test_an_mlp_actor_exports_and_matches_torch(tmp_path, scale_inputs):
+    """agent.network: an MLP with LayerNorm exports like the paper's actor; onnxruntime gives the
+    torch actor's actions, the input scaling inside the graph."""
+    from expertnav.core.agents import MLPActor
+    from expertnav.core.config import MLPNetworkConfig
+    from expertnav.deploy.export import export_onnx
+
+    cfg = Config()
+    cfg.agent.network = MLPNetworkConfig(hidden=(256, 256), layer_norm=True)
+    cfg.agent.scale_inputs = scale_inputs
+    agent = make_agent(cfg.agent, seed=5)
+    gen = torch.Generator().manual_seed(1)
+    with torch.no_grad():  # livelier weights than the init, so outputs span most of tanh's range
+        for m in agent.actor.modules():
+            if isinstance(m, torch.nn.Linear):
+                m.weight.normal_(0.0, 1.5 / math.sqrt(m.in_features), generator=gen)
+            if isinstance(m, torch.nn.LayerNorm):
+                m.weight.normal_(1.0, 0.3, generator=gen)
+            if isinstance(m, (torch.nn.Linear, torch.nn.LayerNorm)):
+                m.bias.normal_(0.0, 0.3, generator=gen)
+    save_policy_checkpoint(tmp_path / "checkpoints" / "latest.pt", agent.actor, cfg, None, step=7,
+                           agent=agent.state_dict())
+    out = export_onnx(tmp_path, tmp_path / "mlp.onnx")
+    actor, meta = load_actor(tmp_path)
+    assert isinstance(actor, MLPActor) and meta["config"]["agent"]["network"]["layer_norm"] is True
+    obs = random_valid_obs(2000, seed=3)
+    a_onnx, cmd_onnx = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"]).run(None, {"obs": obs})
+    with torch.no_grad():
+        a_torch = agent.actor(torch.from_numpy(obs)).numpy()
+    assert a_torch.std(axis=0).min() > 0.2 and np.abs(a_torch).max() > 0.9  # not a constant policy
+    np.testing.assert_allclose(a_onnx, a_torch, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(cmd_onnx, action_to_command(a_torch), rtol=0, atol=1e-5)
+    side = json.loads((tmp_path / "mlp.onnx.json").read_text())
+    assert side["observation"]["scaling"]["inside_graph"] is scale_inputs
