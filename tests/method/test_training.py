@@ -48,7 +48,8 @@ def test_run_folder_contents(tmp_path):
     cfg = yaml.safe_load((out / "config.yaml").read_text())
     assert cfg["buffer"]["e_batch"] == 2 and cfg["reward"]["name"] == "expert"
     pol = torch.load(out / "checkpoints" / "latest.pt", weights_only=False)
-    assert set(pol) >= {"actor", "config", "coefficients"}
+    assert set(pol) >= {"actor", "config", "method"}
+    assert set(pol["method"]["coefficients"]) == {"o_v", "o_w", "phi_v", "phi_w"}  # the method's metadata
     with pytest.raises(ConfigError, match="already holds a run"):
         train(_cfg(tmp_path), out, progress=False)
 
