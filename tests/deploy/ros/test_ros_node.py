@@ -355,6 +355,28 @@ def _ros_ready() -> str:
     return ""
 
 
+def test_ros1_messages_come_from_debian_beside_ros2_wheels():
+    """The ros2 extra's wheels install std_msgs, sensor_msgs, ... into the venv; a ROS 1 process
+    must still get Debian's genpy messages (rospy fails on ROS 2's rosgraph_msgs), and one that
+    already imported ROS 2's is told so instead of mixing them."""
+    why = _ros_ready()
+    if why:
+        pytest.skip(why)
+    probe = ("import sys, std_msgs.msg as m, sensor_msgs.msg as s; from expertnav.deploy.ros import import_rospy; "
+             "import_rospy(); print(m.__file__, s.__file__)")
+    if subprocess.run([sys.executable, "-c", "import std_msgs.msg"], cwd=REPO, capture_output=True).returncode:
+        probe = "print('no ROS 2 messages')"
+    code = ("from expertnav.deploy.ros import import_rospy, DEBIAN_DIST_PACKAGES as D; import_rospy(); "
+            "import std_msgs.msg, sensor_msgs.msg, rosgraph_msgs.msg, numpy; "
+            "assert all(m.__file__.startswith(D) for m in (std_msgs, sensor_msgs, rosgraph_msgs)), std_msgs.__file__; "
+            "assert not numpy.__file__.startswith(D), numpy.__file__")
+    r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([sys.executable, "-c", probe], cwd=REPO, capture_output=True, text=True)
+    if "no ROS 2 messages" not in r.stdout:  # ROS 2's were imported first: a clear ImportError
+        assert r.returncode != 0 and "ROS 1 and ROS 2 messages cannot share a process" in r.stderr, r.stderr
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
