@@ -29,8 +29,10 @@ import dataclasses
 import math
 import threading
 import time
+import warnings
 from typing import Any, Callable, Optional
 
+from expertnav.core.constants import DT
 from expertnav.deploy.runtime import ObstacleTooClose, UnusableInput
 
 
@@ -156,3 +158,110 @@ class Controller:
             return self._stop("refused: unusable input", str(e))
         dx, dy = self._goal[0] - self._pose[0], self._goal[1] - self._pose[1]
         return ControlOutput(v, w, False, "driving", f"goal {math.hypot(dx, dy):.2f} m away")
+
+
+# ----------------------------------------------------------------------------- conversions
+def yaw_from_quaternion(q: Any) -> float:
+    """Heading (rad) of a quaternion with fields x, y, z, w (rotation about z).
+
+    The formula holds for any non-zero length (w^2 + x^2 - y^2 - z^2 in place of 1 - 2(y^2 + z^2)),
+    so a slightly unnormalised quaternion gives its true heading; a zero or non-finite one raises
+    ValueError (the node then stops: an odometry that gives no heading is no odometry)."""
+    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    n2 = x * x + y * y + z * z + w * w
+    if not (math.isfinite(n2) and n2 > 1e-12):
+        raise ValueError(f"odometry orientation is not a rotation: quaternion (x, y, z, w) = {(x, y, z, w)}")
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+
+
+def scan_fields(msg: Any, yaw_offset: float = 0.0) -> dict:
+    """LaserScan -> keyword arguments of :meth:`Controller.update_scan`. ``yaw_offset`` (rad) is
+    the lidar's heading in the robot frame (``~scan_yaw_offset``: pi for a lidar mounted facing
+    backwards); it is added to the message's angles."""
+    return dict(ranges=msg.ranges, angle_min=msg.angle_min + yaw_offset, angle_increment=msg.angle_increment,
+                angle_max=msg.angle_max + yaw_offset, range_min=msg.range_min, range_max=msg.range_max)
+
+
+def odom_fields(msg: Any) -> dict:
+    """Odometry -> keyword arguments of :meth:`Controller.update_odom` (x, y, yaw, frame)."""
+    p = msg.pose.pose
+    return dict(x=p.position.x, y=p.position.y, yaw=yaw_from_quaternion(p.orientation), frame=msg.header.frame_id)
+
+
+def goal_fields(msg: Any) -> dict:
+    """PoseStamped -> keyword arguments of :meth:`Controller.set_goal` (x, y, frame)."""
+    return dict(x=msg.pose.position.x, y=msg.pose.position.y, frame=msg.header.frame_id)
+
+
+# ----------------------------------------------------------------------------- what the nodes publish
+STOP_HOLD_S = 1.0  #: after a stop, zero commands are sent for this long (s), then none until driving again
+
+
+class StopGate:
+    """Which ticks publish their command: every driving tick, and the first ``hold_ticks`` of each
+    stretch of stops. Then the node goes quiet, so that teleop (or a twist_mux input of lower
+    priority) can drive the robot while expertnav is idle, stale or refused."""
+
+    def __init__(self, hold_ticks: int) -> None:
+        self.hold_ticks = int(hold_ticks)
+        self._stopped_for = 0
+
+    def send(self, out: ControlOutput) -> bool:
+        if not out.stopped:
+            self._stopped_for = 0
+            return True
+        self._stopped_for += 1
+        return self._stopped_for <= self.hold_ticks
+
+
+@dataclasses.dataclass(frozen=True)
+class Tick:
+    """What a node publishes at one timer tick: ``out`` (its ``goal_reached`` on the goal topic
+    every tick), the command when ``send_cmd``, and ``status`` (the status line) when it changed."""
+
+    out: ControlOutput
+    send_cmd: bool
+    status: Optional[str]
+
+
+class NodeLoop:
+    """A node's timer tick without the transport: steps the :class:`Controller` (a raising policy
+    is a stop with status ``error``: the robot must not keep the last command), gates the command
+    with :class:`StopGate` (zeros for :data:`STOP_HOLD_S`, then none) and reports status changes."""
+
+    def __init__(self, ctrl: Controller, rate: float) -> None:
+        self.ctrl = ctrl
+        self.gate = StopGate(hold_ticks=max(1, int(round(rate * STOP_HOLD_S))))
+        self._last_status: Optional[str] = None
+
+    def tick(self) -> Tick:
+        try:
+            out = self.ctrl.step()
+        except Exception as e:
+            out = ControlOutput(0.0, 0.0, False, "error", repr(e))
+        status = None
+        if out.status != self._last_status:
+            status = out.status if not out.detail else f"{out.status} ({out.detail})"
+            self._last_status = out.status
+        return Tick(out, self.gate.send(out), status)
+
+
+def check_node_options(rate: float, stale_s: float) -> None:
+    """The timing options both nodes take: ValueError for a rate or staleness that is not a number
+    > 0; a warning for a rate other than the simulator's 1 / dt = 10 Hz (the policy was trained at
+    that step)."""
+    if not (isinstance(rate, (int, float)) and rate > 0 and math.isfinite(rate)):
+        raise ValueError(f"rate must be > 0 Hz, got {rate}")
+    if not (isinstance(stale_s, (int, float)) and stale_s > 0):
+        raise ValueError(f"stale must be > 0 s, got {stale_s}")
+    if abs(rate - 1.0 / DT) > 1e-9:
+        warnings.warn(f"rate {rate} Hz: the policy was trained at {1.0 / DT:g} Hz (dt = {DT} s); its "
+                      "commands assume that step", stacklevel=3)
+
+
+def check_scan_yaw_offset(yaw: Any) -> float:
+    """The lidar's heading in the robot frame as a float (rad); ValueError unless finite."""
+    y = float(yaw)
+    if not math.isfinite(y):
+        raise ValueError(f"scan_yaw_offset must be a finite angle in rad, got {yaw}")
+    return y

@@ -29,68 +29,14 @@ the venv. Run a master first (``roscore``, or ``rosmaster --core``) and set ``RO
 
 from __future__ import annotations
 
-import math
 import os
 import time
-import warnings
 from typing import Any, Optional
 
-from expertnav.core.constants import DT
-from expertnav.deploy.ros.controller import ControlOutput, Controller
-
-
-# ----------------------------------------------------------------------------- conversions
-def yaw_from_quaternion(q: Any) -> float:
-    """Heading (rad) of a quaternion with fields x, y, z, w (rotation about z).
-
-    The formula holds for any non-zero length (w^2 + x^2 - y^2 - z^2 in place of 1 - 2(y^2 + z^2)),
-    so a slightly unnormalised quaternion gives its true heading; a zero or non-finite one raises
-    ValueError (the node then stops: an odometry that gives no heading is no odometry)."""
-    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
-    n2 = x * x + y * y + z * z + w * w
-    if not (math.isfinite(n2) and n2 > 1e-12):
-        raise ValueError(f"odometry orientation is not a rotation: quaternion (x, y, z, w) = {(x, y, z, w)}")
-    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
-
-
-def scan_fields(msg: Any, yaw_offset: float = 0.0) -> dict:
-    """LaserScan -> keyword arguments of :meth:`Controller.update_scan`. ``yaw_offset`` (rad) is
-    the lidar's heading in the robot frame (``~scan_yaw_offset``: pi for a lidar mounted facing
-    backwards); it is added to the message's angles."""
-    return dict(ranges=msg.ranges, angle_min=msg.angle_min + yaw_offset, angle_increment=msg.angle_increment,
-                angle_max=msg.angle_max + yaw_offset, range_min=msg.range_min, range_max=msg.range_max)
-
-
-def odom_fields(msg: Any) -> dict:
-    """Odometry -> keyword arguments of :meth:`Controller.update_odom` (x, y, yaw, frame)."""
-    p = msg.pose.pose
-    return dict(x=p.position.x, y=p.position.y, yaw=yaw_from_quaternion(p.orientation), frame=msg.header.frame_id)
-
-
-def goal_fields(msg: Any) -> dict:
-    """PoseStamped -> keyword arguments of :meth:`Controller.set_goal` (x, y, frame)."""
-    return dict(x=msg.pose.position.x, y=msg.pose.position.y, frame=msg.header.frame_id)
-
-
-# ----------------------------------------------------------------------------- the node
-STOP_HOLD_S = 1.0  #: after a stop, zero commands are sent for this long (s), then none until driving again
-
-
-class StopGate:
-    """Which ticks publish their command: every driving tick, and the first ``hold_ticks`` of each
-    stretch of stops. Then the node goes quiet, so that teleop (or a twist_mux input of lower
-    priority) can drive the robot while expertnav is idle, stale or refused."""
-
-    def __init__(self, hold_ticks: int) -> None:
-        self.hold_ticks = int(hold_ticks)
-        self._stopped_for = 0
-
-    def send(self, out: ControlOutput) -> bool:
-        if not out.stopped:
-            self._stopped_for = 0
-            return True
-        self._stopped_for += 1
-        return self._stopped_for <= self.hold_ticks
+# the conversions and the stop gate live in controller.py (shared with the ROS 2 node); re-exported here
+from expertnav.deploy.ros.controller import (STOP_HOLD_S, ControlOutput, Controller, NodeLoop,  # noqa: F401
+                                             StopGate, check_node_options, check_scan_yaw_offset, goal_fields,
+                                             odom_fields, scan_fields, yaw_from_quaternion)
 
 
 def _master_uri() -> str:
@@ -133,11 +79,9 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
     from expertnav.deploy.ros import import_rospy
     from expertnav.deploy.runtime import Policy
 
-    if not rate > 0:
-        raise ValueError(f"rate must be > 0 Hz, got {rate}")
-    if abs(rate - 1.0 / DT) > 1e-9:
-        warnings.warn(f"rate {rate} Hz: the policy was trained at {1.0 / DT:g} Hz (dt = {DT} s); its "
-                      "commands assume that step", stacklevel=2)
+    check_node_options(rate, stale_s)
+    if scan_yaw_offset is not None:
+        check_scan_yaw_offset(scan_yaw_offset)
     rospy = import_rospy()
     from geometry_msgs.msg import PoseStamped, Twist
     from nav_msgs.msg import Odometry
@@ -149,9 +93,8 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
     name = {k: rospy.get_param(f"~{k}_topic", d) for k, d in (
         ("scan", "/scan"), ("odom", "/odom"), ("goal", "/move_base_simple/goal"), ("cmd", "/cmd_vel"),
         ("goal_reached", "/expertnav/goal_reached"), ("status", "/expertnav/status"))}
-    yaw_offset = float(rospy.get_param("~scan_yaw_offset", 0.0) if scan_yaw_offset is None else scan_yaw_offset)
-    if not math.isfinite(yaw_offset):
-        raise ValueError(f"scan_yaw_offset must be a finite angle in rad, got {yaw_offset}")
+    yaw_offset = check_scan_yaw_offset(rospy.get_param("~scan_yaw_offset", 0.0) if scan_yaw_offset is None
+                                       else scan_yaw_offset)
     if over_range_free is None:
         over_range_free = bool(rospy.get_param("~over_range_is_free", False))
     ctrl = Controller(pol, stale_s=stale_s, over_range_free=over_range_free)
@@ -189,28 +132,23 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
     rospy.Subscriber(name["goal"], PoseStamped, on_goal, queue_size=1)
     rospy.loginfo("expertnav: policy %s (%s), %.1f Hz, stale after %.2f s", pol.path, pol.backend, rate, stale_s)
 
-    gate = StopGate(hold_ticks=max(1, int(round(rate * STOP_HOLD_S))))
+    loop = NodeLoop(ctrl, rate)
 
-    def publish(out: ControlOutput) -> None:
-        if gate.send(out):
-            t = Twist()
-            t.linear.x, t.angular.z = out.v, out.w
-            pub_cmd.publish(t)
-        pub_reached.publish(Bool(data=out.goal_reached))
+    def tick() -> None:
+        t = loop.tick()
+        if t.send_cmd:
+            cmd = Twist()
+            cmd.linear.x, cmd.angular.z = t.out.v, t.out.w
+            pub_cmd.publish(cmd)
+        pub_reached.publish(Bool(data=t.out.goal_reached))
+        if t.status is not None:
+            pub_status.publish(String(data=t.status))
+            rospy.loginfo("expertnav: %s %s", t.out.status, t.out.detail)
 
-    last_status = None
     r = rospy.Rate(rate, reset=True)  # sim time jumping back (a Gazebo reset) must not end the node
     try:
         while not rospy.is_shutdown():
-            try:
-                out = ctrl.step()
-            except Exception as e:  # a broken policy must stop the robot, not leave the last command
-                out = ControlOutput(0.0, 0.0, False, "error", repr(e))
-            publish(out)
-            if out.status != last_status:
-                pub_status.publish(String(data=out.status if not out.detail else f"{out.status} ({out.detail})"))
-                rospy.loginfo("expertnav: %s %s", out.status, out.detail)
-                last_status = out.status
+            tick()
             try:
                 r.sleep()
             except rospy.ROSInterruptException:

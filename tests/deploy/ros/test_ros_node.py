@@ -331,6 +331,44 @@ def test_stop_gate_sends_stops_for_a_while_then_goes_quiet():
     assert [gate.send(o) for o in seq] == [True] * 3 + [False] * 2 + [True] * 2 + [True] * 3 + [False] + [True]
 
 
+def test_node_loop_reports_status_changes_and_stops_on_a_failing_policy():
+    """The tick both nodes run: the status line only when it changes, a raising policy a stop."""
+    from expertnav.deploy.ros.controller import NodeLoop
+
+    class Failing(StubPolicy):
+        def act(self, *a, **kw):
+            super().act(*a, **kw)
+            if len(self.calls) >= 3:
+                raise RuntimeError("onnxruntime hiccup")
+            return 0.5, 0.1
+
+    c, clock = _fed(Failing())
+    loop = NodeLoop(c, rate=10.0)
+    t = loop.tick()
+    assert (t.status, t.send_cmd, t.out.stopped) == ("idle: no goal", True, True)
+    assert loop.tick().status is None  # unchanged
+    c.set_goal(3.0, 0.0)
+    t = loop.tick()
+    assert t.status == "driving (goal 3.00 m away)" and t.send_cmd and (t.out.v, t.out.w) == (0.5, 0.1)
+    assert loop.tick().status is None
+    t = loop.tick()  # the third call raises: a stop, not the last command
+    assert t.out.stopped and t.status.startswith("error (RuntimeError(") and t.send_cmd
+    assert c.last_cmd == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("rate, stale, words", [(0.0, 0.5, "rate must be > 0 Hz"), (float("nan"), 0.5, "rate"),
+                                                (10.0, 0.0, "stale must be > 0 s")])
+def test_node_options_are_checked(rate, stale, words):
+    from expertnav.deploy.ros.controller import check_node_options, check_scan_yaw_offset
+
+    with pytest.raises(ValueError, match=words):
+        check_node_options(rate, stale)
+    with pytest.raises(ValueError, match="finite angle"):
+        check_scan_yaw_offset(float("inf"))
+    with pytest.warns(UserWarning, match="trained at 10 Hz"):
+        check_node_options(20.0, 0.5)
+
+
 @pytest.mark.parametrize("scale", [1.0, 2.0, 1.001, 0.5])
 def test_yaw_of_an_unnormalised_quaternion(scale):
     for yaw in (0.7, -2.5, 3.1):
