@@ -29,7 +29,7 @@ def _positive_int(text: str) -> int:
 EXTRA_OF = {**dict.fromkeys(("torch", "numba", "scipy", "gymnasium", "yaml", "matplotlib", "PIL", "tqdm",
                              "tensorboard"), "train"),
             "onnxruntime": "robot", "onnx": "export", "ray": "cluster", "pygame": "teleop", "rosbags": "ros",
-            "irsim": "bench", "stable_baselines3": "bench"}
+            "irsim": "bench", "stable_baselines3": "bench", "rclpy": "ros2"}
 
 
 def missing_extra(e: ImportError) -> str | None:
@@ -158,6 +158,31 @@ def _ros_run(a):
     except KeyboardInterrupt as e:  # Ctrl-C, also while rospy waits for a master: say why, in one line
         print(f"expertnav: interrupted{f': {e}' if str(e) else ''}", file=sys.stderr)
         raise SystemExit(130) from None
+
+
+def _ros2_run(a):
+    from expertnav.deploy.ros2 import import_rclpy
+
+    try:
+        import_rclpy()
+    except ImportError as e:  # no rclpy (the ros2 extra), or one that does not load: one line naming the extra
+        print(f"expertnav: error: `expertnav ros2 run` needs ROS 2: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+    from expertnav.deploy.ros2.node import run_node
+
+    try:
+        run_node(policy=a.policy, rate=a.rate, stale_s=a.stale, scan_yaw_offset=a.scan_yaw_offset,
+                 over_range_free=a.over_range_free, cmd_vel_stamped=a.cmd_vel_stamped, ros_args=a.ros_args)
+    except ImportError as e:  # a checkpoint without torch: the message names the extra
+        raise SystemExit(f"expertnav: error: {e}") from None
+
+
+def _split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
+    """(expertnav's arguments, ROS 2 arguments from ``--ros-args`` on), as ``ros2 run`` splits them."""
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        return argv[:i], argv[i:]
+    return argv, []
 
 
 # ----------------------------------------------------------------------------- parser
@@ -303,11 +328,36 @@ def build_parser() -> argparse.ArgumentParser:
                    help="finite ranges above range_max mean no return (10 m), not invalid; "
                         "default: the ~over_range_is_free parameter, else false")
     s.set_defaults(fn=_ros_run)
+
+    r = sub.add_parser("ros2", help="ROS 2 bridge (the ros2 extra)").add_subparsers(dest="sub", required=True)
+    s = r.add_parser("run", help="ROS 2 node: scan, odom, goal_pose -> cmd_vel; ROS arguments after --ros-args",
+                     epilog="ROS 2 arguments go last: --ros-args -r scan:=/front/scan -p cmd_vel_stamped:=true "
+                            "(parameters: rate, stale, scan_yaw_offset, over_range_is_free, cmd_vel_stamped, "
+                            "base_frame; docs/robot.md)")
+    s.add_argument("--policy", required=True)
+    s.add_argument("--rate", type=float, default=None, metavar="HZ", help="default: the rate parameter, else 10")
+    s.add_argument("--stale", type=float, default=None, metavar="S",
+                   help="inputs older than this stop the robot, s; default: the stale parameter, else 0.5")
+    s.add_argument("--scan-yaw-offset", type=float, default=None, metavar="RAD",
+                   help="the lidar's heading in the robot frame (pi: facing backwards); "
+                        "default: the scan_yaw_offset parameter, else 0")
+    s.add_argument("--over-range-free", action="store_true", default=None,
+                   help="finite ranges above range_max mean no return (10 m), not invalid; "
+                        "default: the over_range_is_free parameter, else false")
+    s.add_argument("--cmd-vel-stamped", action="store_true", default=None,
+                   help="publish geometry_msgs/TwistStamped (Nav2's default since Jazzy) instead of Twist; "
+                        "default: the cmd_vel_stamped parameter, else false")
+    s.set_defaults(fn=_ros2_run)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv, ros_args = _split_ros_args(list(sys.argv[1:] if argv is None else argv))
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if ros_args and args.fn is not _ros2_run:
+        parser.error("--ros-args is for `expertnav ros2 run`")
+    args.ros_args = ros_args
     try:
         args.fn(args)
     except ModuleNotFoundError as e:  # an extra is not installed: name it, no traceback
