@@ -1,12 +1,20 @@
-"""ROS bag import: synthetic ROS 1 and ROS 2 bags written with rosbags itself.
+"""ROS bag import: synthetic ROS 1 and ROS 2 bags.
 
 The robot drives straight at 0.5 m/s along heading psi towards a wall; odometry at 20 Hz, scans
 and commands at 10 Hz with different phases, so resampling, binning and the goal cut are checked.
+
+Every check runs on each kind of bag (:data:`KINDS`): ROS 1 (``.bag``, rosbags' writer); ROS 2
+MCAP written by mcap-ros2-support's ``mcap_ros2.writer`` and ROS 2 sqlite3 (``.db3``, rosbag2's
+schema 4) written with Python's sqlite3 and rclpy's CDR serializer (rosbags' where rclpy is not
+installed): writers other than the reader (``_bagwriters.py``). ROS 2 bags record Nav2-style
+TwistStamped commands. Bag folders (metadata.yaml) are read in
+:func:`test_ros2_bag_folder_db3_and_mcap`, written by rosbags.
 """
 
 from __future__ import annotations
 
 import math
+import sqlite3
 
 import numpy as np
 import pytest
@@ -17,6 +25,8 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from expertnav.method.demos import DemoError, load_demo  # noqa: E402
 from expertnav.method.demos.rosbag import import_bag  # noqa: E402
+
+from . import _bagwriters  # noqa: E402
 
 BASE_NS = 1_700_000_000 * 10**9
 PSI, X0, Y0, SPEED, WALL = 0.3, 1.0, 2.0, 0.5, 4.5  # heading rad, start m, m/s, wall distance m
@@ -108,6 +118,39 @@ def write_ros1(path, edit=None):
     return path
 
 
+def _ros2_messages(edit=None):
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    msgs = _messages(ts, ros1=False)
+    return ts, (sorted(edit(ts, msgs), key=lambda m: m[2]) if edit else msgs)
+
+
+#: bag kinds: (file suffix, writer). ROS 2 kinds need the MCAP writer (the dev extra).
+KINDS = {
+    "ros1": ".bag",
+    "ros2-mcap": ".mcap",  # mcap_ros2.writer
+    # sqlite3 + rclpy's CDR (rosbags' CDR serializer where rclpy is not installed)
+    "ros2-db3" + ("" if _bagwriters.rclpy_serializer() else "-rosbags-cdr"): ".db3",
+}
+
+
+def write_bag(kind, stem, edit=None):
+    """The 6 s drive as a bag of ``kind`` at ``stem`` + its suffix; ``edit(typestore, messages)``
+    may change the message list first (message objects of that kind's typestore)."""
+    path = stem.with_name(stem.name + KINDS[kind])
+    if kind == "ros1":
+        return write_ros1(path, edit)
+    if kind == "ros2-mcap":
+        pytest.importorskip("mcap_ros2")
+        return _bagwriters.write_mcap(path, _ros2_messages(edit)[1])
+    ts, msgs = _ros2_messages(edit)
+    return _bagwriters.write_db3(path, msgs, ts)
+
+
+@pytest.fixture(params=list(KINDS))
+def kind(request):
+    return request.param
+
+
 def write_ros2(path, mcap=False):
     from rosbags.rosbag2 import StoragePlugin, Writer
 
@@ -151,8 +194,8 @@ def check_demo(path, n_expected=54):
     return demo
 
 
-def test_ros1_bag(tmp_path):
-    bag = write_ros1(tmp_path / "drive.bag")
+def test_bag(tmp_path, kind):
+    bag = write_bag(kind, tmp_path / "drive")
     out = import_bag(bag, out=tmp_path / "demos")
     assert out == tmp_path / "demos" / "drive.json"
     demo = check_demo(out)
@@ -173,8 +216,8 @@ def test_ros2_bag_folder_db3_and_mcap(tmp_path):
     assert load_demo(tmp_path / "a.json").samples == load_demo(tmp_path / "c.json").samples
 
 
-def test_goal_option_topics_and_errors(tmp_path):
-    bag = write_ros1(tmp_path / "drive.bag")
+def test_goal_option_topics_and_errors(tmp_path, kind):
+    bag = write_bag(kind, tmp_path / "drive")
     # a goal 1.5 m along the path: reached when s > 1.2 -> ticks k with 0.025 + 0.05 k <= 1.2 kept
     g = (X0 + 1.5 * math.cos(PSI), Y0 + 1.5 * math.sin(PSI))
     demo = load_demo(import_bag(bag, out=tmp_path / "g.json", goal=g))
@@ -186,22 +229,29 @@ def test_goal_option_topics_and_errors(tmp_path):
     with pytest.raises(DemoError, match="starts within"):
         import_bag(bag, out=tmp_path / "x.json", goal=(X0, Y0))
     with pytest.raises(FileNotFoundError):
-        import_bag(tmp_path / "none.bag", out=tmp_path / "x.json")
+        import_bag(tmp_path / f"none{KINDS[kind]}", out=tmp_path / "x.json")
     assert not (tmp_path / "x.json").exists()
 
 
 def _unreadable(tmp_path):
     """Paths that exist but are no readable bag: {name: path}."""
-    good = write_ros1(tmp_path / "good.bag").read_bytes()
     bad = {"garbage.bag": b"this is not a bag" * 40, "empty.bag": b"", "garbage.db3": b"not sqlite" * 40,
-           "garbage.mcap": b"not mcap" * 40, "notes.txt": b"hello", "truncated.bag": good[: len(good) // 2]}
-    mid = bytearray(good)  # a damaged message in the middle: fails while reading, not on opening
-    mid[len(good) // 2: len(good) // 2 + 512] = b"\xff" * 512
-    bad["damaged.bag"] = bytes(mid)
+           "garbage.mcap": b"not mcap" * 40, "notes.txt": b"hello", "empty.mcap": b"", "empty.db3": b""}
+    for kind, suffix in KINDS.items():  # a good bag of each kind, cut in half or damaged in the middle
+        good = write_bag(kind, tmp_path / f"good-{kind}").read_bytes()
+        bad[f"truncated-{kind}{suffix}"] = good[: len(good) // 2]
+        mid = bytearray(good)  # a damaged message in the middle: fails while reading, not on opening
+        mid[len(good) // 2: len(good) // 2 + 512] = b"\xff" * 512
+        bad[f"damaged-{kind}{suffix}"] = bytes(mid)
+    empty = sqlite3.connect(tmp_path / "no_tables.db3")  # a sqlite database, but not rosbag2's
+    empty.execute("CREATE TABLE notes(x TEXT)")
+    empty.commit()
+    empty.close()
     out = {}
     for name, data in bad.items():
         (tmp_path / name).write_bytes(data)
         out[name] = tmp_path / name
+    out["no_tables.db3"] = tmp_path / "no_tables.db3"
     out["empty_folder"] = tmp_path / "empty_folder"
     out["empty_folder"].mkdir()
     return out
@@ -224,14 +274,19 @@ def test_unreadable_bags_are_one_clear_error(tmp_path, capsys):
 
 # ------------------------------------------------------------------------------ edited drives
 def _cmd(f):
-    """An ``edit`` for write_ros1 applying f(t_s, twist) -> twist or None (dropped) to each command."""
+    """An ``edit`` applying f(t_s, twist) -> twist or None (dropped) to each command (the twist of
+    a TwistStamped)."""
     def edit(ts, msgs):
         out = []
         for topic, typ, t, msg in msgs:
             if topic == "/cmd_vel":
-                msg = f((t - BASE_NS) / 1e9, msg)
-                if msg is None:
+                tw = f((t - BASE_NS) / 1e9, msg.twist if hasattr(msg, "twist") else msg)
+                if tw is None:
                     continue
+                if hasattr(msg, "twist"):
+                    msg.twist = tw
+                else:
+                    msg = tw
             out.append((topic, typ, t, msg))
         return out
     return edit
@@ -242,10 +297,10 @@ def _twist(v: float, w: float, msg):
     return msg
 
 
-def test_an_existing_output_file_is_refused_unless_overwrite(tmp_path, capsys):
+def test_an_existing_output_file_is_refused_unless_overwrite(tmp_path, capsys, kind):
     from expertnav.cli import main
 
-    bag = write_ros1(tmp_path / "drive.bag")
+    bag = write_bag(kind, tmp_path / "drive")
     out = import_bag(bag, out=tmp_path / "demos")
     before = out.read_bytes()
     g = (X0 + 1.5 * math.cos(PSI), Y0 + 1.5 * math.sin(PSI))
@@ -260,7 +315,7 @@ def test_an_existing_output_file_is_refused_unless_overwrite(tmp_path, capsys):
     assert import_bag(bag, out=tmp_path / "demos", overwrite=True) == out and len(load_demo(out)) == 54
 
 
-def test_a_topic_of_the_wrong_message_type_is_named(tmp_path, capsys):
+def test_a_topic_of_the_wrong_message_type_is_named(tmp_path, capsys, kind):
     from expertnav.cli import main
 
     def pose_stamped(ts, msgs):  # /odom recorded as geometry_msgs/PoseStamped
@@ -268,7 +323,7 @@ def test_a_topic_of_the_wrong_message_type_is_named(tmp_path, capsys):
         return [(tp, "geometry_msgs/msg/PoseStamped", t, P(header=m.header, pose=m.pose.pose)) if tp == "/odom"
                 else (tp, typ, t, m) for tp, typ, t, m in msgs]
 
-    bag = write_ros1(tmp_path / "ps.bag", edit=pose_stamped)
+    bag = write_bag(kind, tmp_path / "ps", edit=pose_stamped)
     words = rf"{bag}: odom topic '/odom' has type geometry_msgs/msg/PoseStamped, expected nav_msgs/msg/Odometry"
     with pytest.raises(DemoError, match=words):
         import_bag(bag, out=tmp_path / "out")
@@ -278,17 +333,17 @@ def test_a_topic_of_the_wrong_message_type_is_named(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
     def vector3(ts, msgs):  # /cmd_vel recorded as a bare geometry_msgs/Vector3
-        return [(tp, "geometry_msgs/msg/Vector3", t, m.linear) if tp == "/cmd_vel" else (tp, typ, t, m)
-                for tp, typ, t, m in msgs]
+        return [(tp, "geometry_msgs/msg/Vector3", t, getattr(m, "twist", m).linear) if tp == "/cmd_vel"
+                else (tp, typ, t, m) for tp, typ, t, m in msgs]
 
     with pytest.raises(DemoError, match=r"cmd topic '/cmd_vel' has type geometry_msgs/msg/Vector3, expected "
                                         r"geometry_msgs/msg/Twist or geometry_msgs/msg/TwistStamped"):
-        import_bag(write_ros1(tmp_path / "v3.bag", edit=vector3), out=tmp_path / "out")
+        import_bag(write_bag(kind, tmp_path / "v3", edit=vector3), out=tmp_path / "out")
 
 
-def test_the_last_command_is_held_past_its_last_message(tmp_path):
+def test_the_last_command_is_held_past_its_last_message(tmp_path, kind):
     """teleop_twist_keyboard publishes only on key presses: a silent /cmd_vel does not end the drive."""
-    bag = write_ros1(tmp_path / "quiet.bag", edit=_cmd(lambda t, m: m if t < 2.0 else None))
+    bag = write_bag(kind, tmp_path / "quiet", edit=_cmd(lambda t, m: m if t < 2.0 else None))
     demo = load_demo(import_bag(bag, out=tmp_path / "quiet.json"))
     a = demo.arrays()
     assert len(demo) == 54  # to the goal, as with commands all the way
@@ -297,13 +352,13 @@ def test_the_last_command_is_held_past_its_last_message(tmp_path):
     np.testing.assert_allclose(a["v"], SPEED)
 
 
-def test_streams_that_share_no_time_are_one_clear_error(tmp_path):
+def test_streams_that_share_no_time_are_one_clear_error(tmp_path, kind):
     late = _cmd(lambda t, m: m)
 
     def shifted(ts, msgs):  # every command 7 s late: after the last scan and odometry message
         return [(tp, typ, t + 7 * 10**9 if tp == "/cmd_vel" else t, m) for tp, typ, t, m in late(ts, msgs)]
 
-    bag = write_ros1(tmp_path / "late.bag", edit=shifted)
+    bag = write_bag(kind, tmp_path / "late", edit=shifted)
     with pytest.raises(DemoError, match=rf"{bag}: the topics share no time") as e:
         import_bag(bag, out=tmp_path / "late.json")
     for span in ("scan 0.05-5.95 s", "odom 0.00-6.00 s", "cmd 7.02-12.92 s"):
@@ -311,11 +366,11 @@ def test_streams_that_share_no_time_are_one_clear_error(tmp_path):
     assert not (tmp_path / "late.json").exists()
 
 
-def test_commands_are_clipped_to_the_simulator_limits(tmp_path):
+def test_commands_are_clipped_to_the_simulator_limits(tmp_path, kind):
     def fast(t, m):  # v 1.5 m/s throughout; w beyond +-1 rad/s for the first second
         return _twist(1.5, (-1.5 if int(t * 10) % 2 else 1.25) if t < 1.0 else 0.5, m)
 
-    bag = write_ros1(tmp_path / "fast.bag", edit=_cmd(fast))
+    bag = write_bag(kind, tmp_path / "fast", edit=_cmd(fast))
     demo = load_demo(import_bag(bag, out=tmp_path / "fast.json"))
     a = demo.arrays()
     n = len(demo)
@@ -331,12 +386,12 @@ def test_commands_are_clipped_to_the_simulator_limits(tmp_path):
     assert act.min() >= -1.0 and act.max() <= 1.0
 
 
-def test_leading_idle_ticks_are_dropped(tmp_path):
+def test_leading_idle_ticks_are_dropped(tmp_path, kind):
     """Like teleop, the trajectory starts at the first command other than (0, 0) (reverse-only is idle)."""
     def idle(t, m):  # stopped (then a reverse command, clipped to 0) for the first second
         return _twist(0.0 if t < 0.5 else -0.2, 0.0, m) if t < 1.0 else m
 
-    bag = write_ros1(tmp_path / "idle.bag", edit=_cmd(idle))
+    bag = write_bag(kind, tmp_path / "idle", edit=_cmd(idle))
     demo = load_demo(import_bag(bag, out=tmp_path / "idle.json"))
     a = demo.arrays()
     assert len(demo) == 44 and demo.meta["idle_ticks_dropped"] == 10  # ticks 0.05 .. 0.95 s
@@ -345,5 +400,5 @@ def test_leading_idle_ticks_are_dropped(tmp_path):
     np.testing.assert_allclose(demo.start, a["pose"][0])
     np.testing.assert_allclose(a["w"], 0.01 * np.arange(10, 54), atol=1e-12)
     with pytest.raises(DemoError, match="every command is"):
-        import_bag(write_ros1(tmp_path / "still.bag", edit=_cmd(lambda t, m: _twist(0.0, 0.0, m))),
+        import_bag(write_bag(kind, tmp_path / "still", edit=_cmd(lambda t, m: _twist(0.0, 0.0, m))),
                    out=tmp_path / "still.json")
