@@ -10,7 +10,12 @@ is missing.
 The policy is a hand-constructed actor (no trained policy exists at test time): the paper's
 actor network with weights set so that it is a go-to-goal controller, v = (tanh(b - 1.5 |theta|)
 + 1) / 2 (0.6 m/s when facing the goal) and w = tanh(2 theta); it ignores the lidar, so it is
-driven in an obstacle-free world.
+driven in an obstacle-free world (``simrobot.go_to_goal_actor``).
+
+The closed loop (:func:`test_ros1_closed_loop_matches_the_simulator`) runs
+``tests/deploy/simrobot.py --ros 1`` as the robot instead, in lockstep, with the actor that also
+steers away from what its lidar sees, past a pillar: the episode must end as the same policy's
+episode in the simulator driven directly (``simrobot.compare``), as the ROS 2 node's does.
 """
 
 from __future__ import annotations
@@ -32,8 +37,10 @@ import numpy as np
 import pytest
 import torch
 
-from expertnav.core.agents.networks import Actor
-from expertnav.core.checkpoint import save_policy_checkpoint
+if __name__ == "__main__":  # run as the fake robot: tests/deploy (simrobot.py) is not on sys.path then
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import simrobot  # noqa: E402
+from expertnav.core.checkpoint import save_policy_checkpoint  # noqa: E402
 from expertnav.core.config import SimConfig
 from expertnav.method.config import Config
 from expertnav.core.constants import action_to_command
@@ -41,6 +48,7 @@ from expertnav.deploy.ros.controller import ControlOutput, Controller
 from expertnav.deploy.ros.node import StopGate, goal_fields, odom_fields, scan_fields, yaw_from_quaternion
 from expertnav.deploy.policies import load_policy
 from expertnav.deploy.runtime import Policy
+from simrobot import empty_world, go_to_goal_actor, scan_message_fields
 
 REPO = Path(__file__).resolve().parents[3]
 START = (2.0, 5.0, 0.0)
@@ -48,26 +56,6 @@ GOAL = (5.0, 5.0)  # 3 m ahead
 
 
 # ----------------------------------------------------------------------------- the policy
-def go_to_goal_actor(turn_gain: float = 2.0, v_max: float = 0.6, v_slope: float = 1.5) -> Actor:
-    """An Actor whose weights make it v = (tanh(atanh(2 v_max - 1) - v_slope |theta|) + 1) / 2,
-    w = tanh(turn_gain theta): theta/pi (the actor's own input scaling) passes as relu(s), relu(-s)
-    through every layer; every other weight is zero."""
-    actor = Actor(scale_inputs=True)
-    with torch.no_grad():
-        for p in actor.parameters():
-            p.zero_()
-        enc, dec = actor.encoder, actor.decoder
-        enc.internal[0].weight[0, 1], enc.internal[0].weight[1, 1] = 1.0, -1.0  # internal input 1 = theta
-        for lin in (enc.internal[2], dec[0], dec[2]):
-            lin.weight[0, 0] = lin.weight[1, 1] = 1.0
-        enc.state[0].weight[0, 10] = enc.state[0].weight[1, 11] = 1.0  # after the 10 lidar features
-        enc.state[2].weight[0, 0] = enc.state[2].weight[1, 1] = 1.0
-        dec[4].weight[0, 0] = dec[4].weight[0, 1] = -v_slope * math.pi
-        dec[4].bias[0] = math.atanh(2.0 * v_max - 1.0)
-        dec[4].weight[1, 0], dec[4].weight[1, 1] = turn_gain * math.pi, -turn_gain * math.pi
-    return actor.eval()
-
-
 @pytest.fixture(scope="module")
 def policy_files(tmp_path_factory):
     """The go-to-goal actor as a run folder with a checkpoint ("run"), exported to ONNX ("onnx")
@@ -92,18 +80,9 @@ def policy_path(policy_files):
     return policy_files.get("onnx", policy_files["run"])
 
 
-def empty_world():
-    from expertnav.core.worlds import parse_world
-
-    return parse_world({"name": "empty", "size": [20.0, 10.0]}, source="test:empty")
-
-
 def sim_scan_message_fields(scan180: np.ndarray) -> dict:
     """BatchSim's 180 beams as LaserScan fields: angle_min -pi/2, 1 deg, no return as +inf."""
-    inc = math.pi / 180.0
-    ranges = np.where(scan180 >= 10.0, np.inf, scan180)
-    return dict(ranges=ranges, angle_min=-math.pi / 2, angle_increment=inc, angle_max=-math.pi / 2 + 179 * inc,
-                range_min=0.0, range_max=10.0)
+    return scan_message_fields(scan180)
 
 
 def test_go_to_goal_actor():
@@ -383,6 +362,44 @@ def test_yaw_of_no_rotation_is_refused(q):
 
 
 # ----------------------------------------------------------------------------- ROS end to end
+@pytest.mark.slow
+def test_ros1_closed_loop_matches_the_simulator(tmp_path):
+    """The ROS 1 node over a real rosmaster drives the simulator past a pillar as the policy does
+    driving it directly: same outcome, path within simrobot.PATH_TOL_M, goal within STEPS_TOL."""
+    pytest.importorskip("onnxruntime")
+    onnx = simrobot.save_policy(simrobot.avoiding_actor(), tmp_path / "avoid")
+    pol = load_policy(onnx)
+    ref = simrobot.reference_episode(pol)
+    assert ref["outcome"] == "goal", ref["outcome"]
+    env, port, logs, master = _ros_session(tmp_path, "robot")
+    node = None
+    try:
+        _wait_port(port, master)
+        node = subprocess.Popen([sys.executable, "-m", "expertnav.cli", "ros", "run", "--policy", str(onnx)],
+                                env=env, cwd=REPO, stdout=logs["node"], stderr=subprocess.STDOUT)
+        out = tmp_path / "robot.json"
+        robot = subprocess.run([sys.executable, str(REPO / "tests/deploy/simrobot.py"), "--ros", "1", "--out", str(out),
+                                "--timeout", "45"], env=env, cwd=REPO, stdout=logs["robot"], stderr=subprocess.STDOUT,
+                               timeout=75)
+        for f in logs.values():
+            f.flush()
+        text = "\n".join(f"--- {k}\n{(tmp_path / f'{k}.log').read_text()[-3000:]}" for k in ("robot", "node"))
+        assert robot.returncode == 0 and out.is_file(), text
+        assert node.poll() is None, text
+    finally:
+        if node is not None:
+            _stop(node)
+        _stop(master)
+        for f in logs.values():
+            f.close()
+    res = json.loads(out.read_text())
+    other = simrobot.other_state_decisions(pol, res)
+    bad = simrobot.compare(res, ref, other)
+    assert not bad, (bad, f"{other} commands decided on another state", text)
+    assert res["reached_at_end"] and any(s.startswith("goal reached") for s in res["statuses"]), res["statuses"]
+    assert res["after"] and all(v == w == 0.0 for v, w in res["after"]) and 8 <= len(res["after"]) <= 12, res["after"]
+
+
 def _ros_ready() -> str:
     # checked in a child process, so that this one's sys.path stays as it is
     probe = "import sys; from expertnav.deploy.ros import ros_available; sys.exit(0 if ros_available() else 1)"
