@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Install ROS 1 (Debian's own packages) for the ROS bridge tests (tests/ros/test_ros_node.py).
+# Install ROS 1 (Debian's own packages) for the ROS 1 bridge tests (tests/deploy/ros/test_ros_node.py).
 # Idempotent: does nothing when the packages are already installed. Debian bookworm provides
 #   python3-rospy        rospy (client library)        python3-rosmaster  rosmaster (the master)
 #   python3-sensor-msgs  sensor_msgs/LaserScan         python3-nav-msgs   nav_msgs/Odometry

@@ -222,7 +222,7 @@ def test_parameters_and_qos_as_the_command_line_tools_show_them(ros2_env, polici
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 
     log = tmp_path / "node.log"
-    node = _node(ros2_env, policies["onnx"], log, "--stale", "0.8", "--ros-args", "-p", "rate:=10",
+    node = _node(ros2_env, policies["onnx"], log, "--stale", "0.8", "--over-range-free", "--ros-args", "-p", "rate:=10",
                  "-p", "stale:=0.3", "-p", "base_frame:=base_footprint", "-r", "scan:=/front/scan")
     try:
         c = client.node
@@ -240,7 +240,7 @@ def test_parameters_and_qos_as_the_command_line_tools_show_them(ros2_env, polici
         vals = call(GetParameters, "/expertnav/get_parameters", GetParameters.Request(names=ours)).values
         got = dict(zip(ours, (v.integer_value if v.type == 2 else v.double_value if v.type == 3 else
                               v.bool_value if v.type == 1 else v.string_value for v in vals)))
-        assert got == {"rate": 10, "stale": 0.8, "scan_yaw_offset": 0.0, "over_range_is_free": False,
+        assert got == {"rate": 10, "stale": 0.8, "scan_yaw_offset": 0.0, "over_range_is_free": True,
                        "cmd_vel_stamped": False, "base_frame": "base_footprint"}, got
         req = SetParameters.Request(parameters=[ParameterMsg(name="rate", value=ParameterValue(type=3, double_value=5.0))])
         res = call(SetParameters, "/expertnav/set_parameters", req).results[0]
