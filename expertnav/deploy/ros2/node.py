@@ -289,11 +289,14 @@ def run_node(policy: Any, *, rate: Optional[float] = None, stale_s: Optional[flo
                     executor.spin_once(timeout_sec=0.05)
             except ExternalShutdownException:
                 pass
-            if context.ok():  # the context is still up: the zero command can still leave
-                acked = node.stop()
-                node.node.get_logger().info(
-                    f"stopped ({signal.Signals(sig.received).name if sig.received else 'asked'}): zero command "
-                    f"sent{'' if acked else f', not acknowledged within {SHUTDOWN_ACK_S:g} s'}")
+            finally:  # a signal, or an error in a callback: stop the robot while the context is up
+                if context.ok():
+                    acked = node.stop()
+                    why = signal.Signals(sig.received).name if sig.received else "asked" if any(
+                        e.is_set() for e in events) else "error"
+                    node.node.get_logger().info(
+                        f"stopped ({why}): zero command sent"
+                        f"{'' if acked else f', not acknowledged within {SHUTDOWN_ACK_S:g} s'}")
         finally:
             if executor is not None:
                 executor.shutdown(timeout_sec=1.0)

@@ -300,6 +300,34 @@ def test_a_signal_while_driving_leaves_the_robot_stopped(ros2_env, policies, cli
     assert f"stopped ({sig.name}): zero command sent" in text and "not acknowledged" not in text, _logs(log)
 
 
+def test_run_node_in_a_thread_stops_the_robot_when_asked(ros2_env, policies, client):
+    """run_node embedded in another program: no signal handlers off the main thread; setting
+    ``stop_event`` ends it with a zero command, as a signal does."""
+    import threading
+
+    from expertnav.deploy.ros2.node import run_node
+
+    stop, errors = threading.Event(), []
+
+    def target():
+        try:
+            run_node(policies["onnx"], stop_event=stop, node_name="expertnav")
+        except BaseException as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    th = threading.Thread(target=target, daemon=True)
+    th.start()
+    try:
+        client.send_goal(3.0, 0.0)
+        assert client.wait_for(lambda: any(v > 0.3 for _, v, _ in client.cmds), 30, feed=True), errors
+    finally:
+        stop.set()
+        th.join(timeout=15)
+    assert not th.is_alive() and not errors, errors
+    client.spin(0.3)
+    assert client.cmds[-1][1:] == (0.0, 0.0), client.cmds[-5:]
+
+
 def test_bad_parameters_fail_in_one_line(ros2_env, policies, tmp_path):
     for args, words in ((["--ros-args", "-p", "rate:=-1.0"], "rate must be > 0 Hz, got -1.0"),
                         (["--ros-args", "-p", "cmd_vel_stamped:=3"], "cmd_vel_stamped must be true or false"),
