@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 
 import numpy as np
 
@@ -53,8 +54,9 @@ def _xy(p, what: str) -> tuple[float, float]:
 
 
 class GlobalPlanner:
-    """Shortest clear paths on one grid (module docstring); the costs are built once, so a
-    replan on the same grid costs one search."""
+    """Shortest clear paths on one grid (module docstring); the costs and scikit-image's search
+    object are built once (the object on the first plan), so a replan on the same grid costs one
+    search. Plans from several threads take turns on the one search object."""
 
     def __init__(self, grid: OccupancyGrid, radius: float = ROBOT_RADIUS, margin: float = DEFAULT_MARGIN,
                  margin_cost: float = 10.0, clearance_weight: float = 0.0, clearance_reach: float = 1.0,
@@ -74,6 +76,8 @@ class GlobalPlanner:
         cost = 1.0 + clearance_weight * np.clip(1.0 - (c - inflated) / clearance_reach, 0.0, 1.0)
         cost = np.where(c < inflated, float(margin_cost), cost)
         self.costs = np.where(c < radius, np.inf, cost)
+        self._mcp = None  # MCP_Geometric over the costs: its construction costs as much as a search
+        self._lock = threading.Lock()
 
     def _cell(self, p: tuple[float, float], what: str) -> tuple[int, int]:
         g = self.grid
@@ -96,13 +100,18 @@ class GlobalPlanner:
 
         s, g = _xy(start, "start"), _xy(goal, "goal")
         sc, gc = self._cell(s, "start"), self._cell(g, "goal")
-        mcp = MCP_Geometric(self.costs, fully_connected=True)
-        cum, _ = mcp.find_costs([sc], [gc])
-        if not np.isfinite(cum[gc]):
+        with self._lock:  # find_costs resets the object's arrays (and its result is one of them)
+            if self._mcp is None:
+                self._mcp = MCP_Geometric(self.costs, fully_connected=True)
+            cum, _ = self._mcp.find_costs([sc], [gc])
+            reached = bool(np.isfinite(cum[gc]))
+            if reached:
+                cells = np.asarray(self._mcp.traceback(gc), dtype=np.int64)
+                cum_cells = cum[cells[:, 0], cells[:, 1]]
+        if not reached:
             raise PlanningError(f"goal ({g[0]:g}, {g[1]:g}) cannot be reached from start ({s[0]:g}, {s[1]:g}): no "
                                 f"passage at least {2 * self.radius:g} m wide connects them")
-        cells = np.asarray(mcp.traceback(gc), dtype=np.int64)
-        corners = self._shortcut(cells, cum[cells[:, 0], cells[:, 1]])
+        corners = self._shortcut(cells, cum_cells)
         pts = self.grid.cell_to_world(corners)
         pts[0], pts[-1] = s, g  # the exact ends, not their cells' centres
         if len(corners) == 1:

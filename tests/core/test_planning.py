@@ -94,6 +94,17 @@ def test_a_narrow_passage_is_used_when_nothing_else_connects():
         plan_path(rasterize(world, RES), [1.0, 3.0], [7.0, 3.0], radius=0.32)
 
 
+def test_replans_on_one_planner_match_fresh_planners():
+    # the planner keeps one search object; each plan resets it, an unreachable goal included
+    grid = rasterize(_world(ROOM + [{"type": "circle", "center": [2.0, 4.0], "radius": 0.4}]), RES)
+    planner = GlobalPlanner(grid)
+    pairs = [([1.0, 1.0], [7.5, 5.5]), ([1.0, 5.0], [3.0, 1.0]), ([7.5, 0.5], [0.5, 5.5])]
+    for start, goal in pairs + pairs[::-1]:
+        assert np.array_equal(planner.plan(start, goal), GlobalPlanner(grid).plan(start, goal))
+        with pytest.raises(PlanningError, match="cannot be reached"):
+            planner.plan(start, [6.0, 3.0])  # inside the closed room
+
+
 L_PATH = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0], [4.0, 0.0], [4.0, 1.0], [4.0, 2.0], [4.0, 4.0]])
 
 
