@@ -22,6 +22,16 @@ A world file (every key and default: docs/worlds.md)::
       goal_distance: [1.5, 6.0]   # start-goal distance range, m
     start: [x, y, yaw]            # optional fixed start (scenarios), >= 0.25 m from obstacles
     goal: [x, y]                  # optional fixed goal (scenarios), >= 0.25 m from obstacles
+    building:                     # optional floor plan (task categories): [xmin, ymin, xmax, ymax] each
+      rooms: [...]
+      corridors: [...]
+      doors: [...]
+
+or, instead of size, obstacles, spawn and building, a generated floor (:func:`generate_building`)::
+
+    name: floor_7                 # optional (default building_SEED)
+    generated: {seed: 7, size: [30, 30]}   # and any other BuildingParams field
+    movers: [...]                 # optional, as above
 
 ``load_world`` also takes a map_server map's own YAML file (a world whose static geometry is the
 map). ``load_world(name_or_path)`` validates the file and raises :class:`WorldError`, one line naming
@@ -36,11 +46,14 @@ from pathlib import Path
 from typing import Any, Optional
 
 import numpy as np
+import yaml
 
 from expertnav.core.constants import ROBOT_RADIUS
 from expertnav.core.geometry import clearance, obstacles_to_primitives
 from expertnav.core.shapes import DEFAULT_HEIGHT, Mover, Obstacle  # noqa: F401  (re-exported: worlds are made of them)
 from expertnav.core.worlds._schema import WorldError, _keys, _num, _vec, read_yaml
+from expertnav.core.worlds.generated import (CHECK_MARGIN, MIN_HEIGHT, Building, BuildingParams,  # noqa: F401
+                                             draw_floor, free_components)
 from expertnav.core.worlds.grid import (DEFAULT_RESOLUTION, UNKNOWN_RULES, OccupancyGrid, cast_grid,  # noqa: F401
                                         clearance_grid, rasterize)
 from expertnav.core.worlds.mapserver import is_map_yaml, load_map_server, save_map_server  # noqa: F401
@@ -77,6 +90,7 @@ class World:
     source: str = "<memory>"
     origin: tuple[float, float] = (0.0, 0.0)  #: lower-left corner of the map, m
     grid: Optional[OccupancyGrid] = None  #: a map_server map under the world (its static cells)
+    building: Optional[Building] = None  #: the floor plan (rooms, corridors, doors), if the world has one
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
@@ -165,7 +179,9 @@ def _mover(d: Any, where: str) -> Mover:
                  height=_num(d.get("height", 0.5), f"{where}.height", positive=True), count=count)
 
 
-_WORLD_KEYS = {"name", "size", "map", "boundary", "obstacles", "movers", "spawn", "start", "goal", "description"}
+_WORLD_KEYS = {"name", "size", "map", "boundary", "obstacles", "movers", "spawn", "start", "goal", "description",
+               "building", "generated"}
+_GENERATED_KEYS = {"name", "generated", "movers", "description"}  #: what may stand beside ``generated``
 
 
 def _map_key(spec: Any, w: str, base: Path) -> OccupancyGrid:
@@ -191,6 +207,8 @@ def parse_world(data: Any, source: str = "<memory>", base: Optional[str | Path] 
     """Validate a world mapping (as read from YAML) and build a :class:`World`. ``base``: the
     folder a ``map:`` path is relative to (default: the folder of ``source``)."""
     w = source
+    if isinstance(data, dict) and "generated" in data:
+        return _generated(data, w)
     _keys(data, _WORLD_KEYS, {"name"}, w)
     if not isinstance(data["name"], str):
         raise WorldError(f"{w}: name: expected a string")
@@ -251,8 +269,74 @@ def parse_world(data: Any, source: str = "<memory>", base: Optional[str | Path] 
     for key, point in (("start", start), ("goal", goal)):
         if point is not None:
             _check_free(point[:2], (bx0, by0, bx1, by1), obstacles, grid, grid_clear, f"{w}: {key}")
+    building = _building_key(data["building"], (bx0, by0, bx1, by1), w) if data.get("building") is not None else None
     return World(name=data["name"], size=size, obstacles=tuple(obstacles), movers=movers, spawn=spawn,
-                 start=start, goal=goal, source=source, origin=origin, grid=grid)
+                 start=start, goal=goal, source=source, origin=origin, grid=grid, building=building)
+
+
+def _building_key(b: Any, bounds: tuple[float, ...], w: str) -> Building:
+    """``building: {rooms: [...], corridors: [...], doors: [...]}``: rectangles inside the map."""
+    _keys(b, {"rooms", "corridors", "doors"}, set(), f"{w}: building")
+    out = {}
+    for key in ("rooms", "corridors", "doors"):
+        rects = b.get(key, []) or []
+        if not isinstance(rects, list):
+            raise WorldError(f"{w}: building.{key}: expected a list of [xmin, ymin, xmax, ymax]")
+        out[key] = tuple(_vec(r, 4, f"{w}: building.{key}[{i}]") for i, r in enumerate(rects))
+        for i, r in enumerate(out[key]):
+            if r[2] <= r[0] or r[3] <= r[1]:
+                raise WorldError(f"{w}: building.{key}[{i}]: expected xmin < xmax and ymin < ymax")
+            if r[0] < bounds[0] or r[1] < bounds[1] or r[2] > bounds[2] or r[3] > bounds[3]:
+                raise WorldError(f"{w}: building.{key}[{i}]: {list(r)} is not inside the map")
+    return Building(**out)
+
+
+def building_params(spec: Any, where: str = "generated") -> tuple[int, BuildingParams]:
+    """``{seed: S, FIELD: VALUE, ...}`` (a world file's ``generated``) -> (seed, BuildingParams);
+    WorldError naming ``where`` and the key."""
+    fields = {f.name: f.default for f in dataclasses.fields(BuildingParams)}
+    _keys(spec, set(fields) | {"seed"}, {"seed"}, where)
+    seed = spec["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise WorldError(f"{where}.seed: expected an integer >= 0, got {seed!r}")
+    kw = {k: _vec(v, 2, f"{where}.{k}") if isinstance(fields[k], tuple) else _num(v, f"{where}.{k}")
+          for k, v in spec.items() if k != "seed"}
+    try:
+        return seed, BuildingParams(**kw)
+    except ValueError as e:
+        raise WorldError(f"{where}.{e}") from None
+
+
+def _generated(data: dict, w: str) -> World:
+    """A world file whose floor is generated: ``generated: {seed: S, ...}`` (and name, movers)."""
+    others = set(data) - _GENERATED_KEYS
+    if others:
+        raise WorldError(f"{w}: {sorted(others)}: a generated world draws its own floor; beside 'generated' give "
+                         f"only some of {sorted(_GENERATED_KEYS - {'generated'})}")
+    seed, params = building_params(data["generated"], f"{w}: generated")
+    name = data.get("name", f"building_{seed}")
+    if not isinstance(name, str):
+        raise WorldError(f"{w}: name: expected a string")
+    mv = data.get("movers", []) or []
+    if not isinstance(mv, list):
+        raise WorldError(f"{w}: movers: expected a list")
+    world = generate_building(seed, params)
+    return dataclasses.replace(world, name=name, source=w,
+                               movers=tuple(_mover(m, f"{w}: movers[{i}]") for i, m in enumerate(mv)))
+
+
+def generate_building(seed: int, params: Optional[BuildingParams] = None, **overrides) -> World:
+    """A generated building floor (:mod:`expertnav.core.worlds.generated`), a pure function of
+    ``seed`` and the parameters: ``params`` and/or :class:`BuildingParams` fields as keywords,
+    e.g. ``generate_building(7, size=(20.0, 15.0))``. Named ``building_SEED``; no movers; spawn
+    regions over each room's and corridor's floor, the floor plan in ``building``."""
+    if overrides:
+        params = dataclasses.replace(params or BuildingParams(), **overrides)
+    p = params or BuildingParams()
+    floor = draw_floor(seed, p)
+    return World(name=f"building_{seed}", size=floor.size, obstacles=floor.obstacles,
+                 spawn=Spawn(regions=floor.regions, clearance=p.spawn_clearance, goal_distance=p.goal_distance),
+                 building=floor.building)
 
 
 def world_from_map(path: str | Path, unknown: str = "occupied") -> World:
@@ -329,6 +413,80 @@ def export_map(name_or_path: str | Path, out_dir: str | Path, resolution: float 
     world = load_world(name_or_path)
     safe = world.name.replace("/", "__").replace("\\", "__")
     return save_map_server(rasterize(world, resolution), Path(out_dir) / f"{safe}.yaml")
+
+
+def world_to_data(world: World, description: Optional[str] = None) -> dict:
+    """A drawn world as the mapping of a world file that :func:`parse_world` reads back to an equal
+    world (its ``source`` aside): every obstacle written out (the outer walls of ``boundary`` as
+    walls), the spawn rules, a fixed start / goal and the floor plan. A world over a map_server
+    map is refused (ValueError): its map is a file of its own."""
+    if world.grid is not None:
+        raise ValueError(f"{world.name}: a world over a map_server map is not written as a world file")
+    if world.origin != (0.0, 0.0):
+        raise ValueError(f"{world.name}: a drawn world starts at (0, 0), got origin {world.origin}")
+    data: dict[str, Any] = {"name": world.name}
+    if description is not None:
+        data["description"] = description
+    data["size"] = list(world.size)
+    data["obstacles"] = [_obstacle_data(o) for o in world.obstacles]
+    if world.movers:
+        data["movers"] = [{"type": m.type, **({"size": list(m.size)} if m.type == "box" else {"radius": m.radius}),
+                           "height": m.height, "count": m.count} for m in world.movers]
+    sp = world.spawn
+    data["spawn"] = {**({"regions": [list(r) for r in sp.regions]} if sp.regions else {}),
+                     "clearance": sp.clearance, "goal_distance": list(sp.goal_distance)}
+    if world.start is not None:
+        data["start"] = list(world.start)
+    if world.goal is not None:
+        data["goal"] = list(world.goal)
+    if world.building is not None:
+        data["building"] = {k: [list(r) for r in getattr(world.building, k)] for k in ("rooms", "corridors", "doors")}
+    return data
+
+
+def _obstacle_data(o: Obstacle) -> dict:
+    d: dict[str, Any] = {"type": o.type}
+    if o.type in ("wall", "segment"):
+        d["from"], d["to"] = list(o.start), list(o.end)
+        if o.type == "wall":
+            d["thickness"] = o.thickness
+    elif o.type == "box":
+        d["center"], d["size"] = list(o.center), list(o.size)
+        if o.yaw:
+            d["yaw"] = o.yaw
+    elif o.type == "circle":
+        d["center"], d["radius"] = list(o.center), o.radius
+    else:
+        d["points"] = [list(p) for p in o.points]
+    d["height"] = o.height
+    return d
+
+
+def save_world(world: World, path: str | Path, description: Optional[str] = None) -> Path:
+    """Write :func:`world_to_data` as a YAML world file (atomically: the old file or the new one);
+    returns the path. Obstacles are written one a line."""
+    from expertnav.core.fileio import atomic_write
+
+    data = world_to_data(world, description)
+
+    def flow(v: Any) -> str:  # one value on one line: YAML's flow style
+        return yaml.safe_dump([v], default_flow_style=True, sort_keys=False, width=10 ** 6).strip()[1:-1]
+
+    def write(f) -> None:
+        for key, value in data.items():
+            if isinstance(value, dict):  # spawn, building: a list of lists one item a line
+                f.write(f"{key}:\n")
+                for k, v in value.items():
+                    if isinstance(v, list) and v and isinstance(v[0], list):
+                        f.write(f"  {k}:\n" + "".join(f"    - {flow(x)}\n" for x in v))
+                    else:
+                        f.write(f"  {k}: {flow(v)}\n")
+            elif key in ("obstacles", "movers"):
+                f.write(f"{key}:\n" + "".join(f"  - {flow(x)}\n" for x in value))
+            else:
+                f.write(f"{key}: {flow(value)}\n")
+
+    return atomic_write(path, write)
 
 
 def list_worlds() -> list[str]:
