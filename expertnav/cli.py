@@ -62,6 +62,17 @@ def _worlds_show(a):
     print(save_world_png(a.name, a.out))
 
 
+def _worlds_generate(a):
+    from expertnav.core.worlds import generate_building, save_world
+
+    size = a.size * 2 if len(a.size) == 1 else a.size
+    if len(size) != 2:
+        raise ValueError(f"--size: expected W or W,H, got {','.join(f'{v:g}' for v in a.size)}")
+    world = generate_building(a.seed, size=size)
+    print(save_world(world, a.out, description=f"a generated floor: `expertnav worlds generate --seed {a.seed} "
+                                               f"--size {size[0]:g},{size[1]:g}`"))
+
+
 def _worlds_export_map(a):
     from expertnav.core.worlds import export_map
 
@@ -194,13 +205,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.set_defaults(fn=_drive)
 
-    w = sub.add_parser("worlds", help="list, draw or export the worlds").add_subparsers(dest="sub", required=True)
+    w = sub.add_parser("worlds", help="list, draw, generate or export the worlds")
+    w = w.add_subparsers(dest="sub", required=True)
     s = w.add_parser("list")
     s.set_defaults(fn=_worlds_list)
     s = w.add_parser("show", help="draw a world, a world file or a map_server map (its YAML) to a PNG")
     s.add_argument("name", help="a bundled name, a world file or a map_server map's YAML file")
     s.add_argument("--out", default=None, help="default: runs/worlds/NAME.png")
     s.set_defaults(fn=_worlds_show)
+    s = w.add_parser("generate", help="write a generated building floor as a world file (docs/worlds.md)")
+    s.add_argument("--seed", type=int, required=True, help="an integer >= 0: the floor is a function of it")
+    s.add_argument("--out", required=True, metavar="W.yaml")
+    s.add_argument("--size", type=_floats, default=(30.0,), metavar="W[,H]", help="floor size, m (default 30: 30 x 30)")
+    s.set_defaults(fn=_worlds_generate)
     s = w.add_parser("export-map", help="write a world's static obstacles as a map_server map (PGM + YAML)")
     s.add_argument("name", help="a bundled name or a world file")
     s.add_argument("--out", required=True, metavar="DIR", help="writes DIR/NAME.pgm and DIR/NAME.yaml")

@@ -28,6 +28,21 @@ def test_worlds_export_map_and_show_it(tmp_path, capsys):
     assert e.value.code == 2 and "expected a positive number" in capsys.readouterr().err
 
 
+def test_worlds_generate_writes_a_floor_that_loads_back(tmp_path, capsys):
+    from expertnav.core.worlds import generate_building, load_world
+
+    y = tmp_path / "floor.yaml"
+    assert main(["worlds", "generate", "--seed", "4", "--size", "14,10", "--out", str(y)]) == 0
+    assert capsys.readouterr().out.strip() == str(y)
+    world = load_world(y)
+    assert world.obstacles == generate_building(4, size=(14.0, 10.0)).obstacles and world.building is not None
+    png = tmp_path / "floor.png"
+    assert main(["worlds", "show", str(y), "--out", str(png)]) == 0
+    assert png.stat().st_size > 2000
+    assert main(["worlds", "generate", "--seed", "4", "--size", "1", "--out", str(y)]) == 2
+    assert "size: expected both sides in [min_room, 200] m" in capsys.readouterr().err
+
+
 def test_collect_fit_stats(tmp_path, capsys):
     d = tmp_path / "demos"
     assert main(["demos", "collect", "--n", "3", "--seed", "2", "--out", str(d)]) == 0
