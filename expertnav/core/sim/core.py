@@ -378,11 +378,14 @@ class BatchSim:
         obs[idx, 22:24] = self.last_cmd[idx]
 
     def _kernel(self, idx: np.ndarray, move: bool, vw: np.ndarray) -> None:
-        kernels.sense_step(idx, move, vw, self.pose, self.last_cmd, self.steps, self.goal, self.cfg.max_steps,
-                           self.segs, self.seg_h, self._orient, self.shape, self._n_shapes, self.circles,
-                           self.circ_h, self.cfg.mount_height, self._slopes, self.cfg.lidar_noise, self._keys,
-                           self._counters, self._table, kernels.BEAM_COS, kernels.BEAM_SIN, self.scan, self.obs,
-                           self._lmin, self._f_goal, self._f_coll, self._f_trunc)
+        """kernels.sense_step on the state, the fields of each of its named tuples in order."""
+        cfg = self.cfg
+        kernels.sense_step_entry(
+            idx, move, vw, cfg.max_steps,
+            self.pose, self.goal, self.last_cmd, self.steps, self._keys, self._counters,  # Robots
+            self.segs, self.seg_h, self.shape, self._orient, self._n_shapes, self.circles, self.circ_h,  # Obstacles
+            cfg.mount_height, self._slopes, kernels.BEAM_COS, kernels.BEAM_SIN, cfg.lidar_noise, self._table,  # Lidar
+            self.scan, self.obs, self._lmin, self._f_goal, self._f_coll, self._f_trunc)  # StepOutputs
 
     def body_overlap(self) -> np.ndarray:
         """(N,) True where the 0.25 m body touches an obstacle (all around, not only the front) or

@@ -1,5 +1,16 @@
 """Compiled (Numba, serial, one thread) kernels of the simulator's 'numba' backend and its resets.
 
+The step kernel takes its arrays grouped in named tuples (Numba compiles a named tuple of
+arrays into one argument, and ``obstacles.segments`` reads as what it is); the arrays are
+``BatchSim``'s, which the kernel writes in place. ``BatchSim`` calls it through
+:func:`sense_step_entry`, which takes the tuples' fields one by one (faster to call from Python):
+
+- :class:`Obstacles`: every env's obstacles as its lidar sees them (the static map's primitives
+  followed by the placed movers'), with the closed outlines their segments belong to;
+- :class:`Robots`: the robots' state (pose, goal, last command, step and scan counters);
+- :class:`Lidar`: the sensor model (mount height, channel slopes, beam directions, range noise);
+- :class:`StepOutputs`: what a step or a sensing pass writes (scan, observation, l_min, flags).
+
 :func:`sense_step` is one fused pass per environment: exact unicycle integration, a ray cast of the
 180 beams, range noise, bagging, the observation and the episode-end checks. It computes what the
 vectorized NumPy reference (``BatchSim`` with ``backend='numpy'``: :func:`~expertnav.core.sim.core.unicycle`,
@@ -34,6 +45,7 @@ Without Numba the functions run as plain Python (same results, slow).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -61,7 +73,7 @@ BEAM_COS = np.cos(BEAM_ANGLES)
 BEAM_SIN = np.sin(BEAM_ANGLES)
 ETA_DELTA32 = np.float32(ETA_DELTA)
 BODY2 = ROBOT_RADIUS * ROBOT_RADIUS  # sqrt(x) < 0.25 <=> x < 0.0625 (exact: 0.25 ** 2 is exact)
-BAG = 9
+BAG = 9  # beams per bag
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -77,8 +89,61 @@ GOAL_TRIES = 128  # goal candidates per start
 SG_ROUNDS = 200  # starts before giving up
 
 
+# ------------------------------------------------------------------------------ named tuples
+# N envs, S segments, C circles (static ones first, then the movers'), B beams, M movers, K the
+# envs of one call. Lengths in m, angles in rad; floats are float64 unless said otherwise.
+
+class Obstacles(NamedTuple):
+    """Every env's obstacles as its lidar sees them: the static map's primitives, then the placed
+    movers' (a box mover: 4 segments of a counter-clockwise outline; a circle mover: 1 circle)."""
+
+    segments: np.ndarray  #: (N, S, 4) [x0, y0, x1, y1]
+    segment_height: np.ndarray  #: (N, S)
+    outline: np.ndarray  #: (S,) int64: the closed outline a segment belongs to, -1 for an open one
+    orientation: np.ndarray  #: (S,) int64: +1 / -1 counter-clockwise / clockwise simple closed outline, 0 else
+    n_outlines: int  #: closed outlines (ids 0 .. n_outlines - 1)
+    circles: np.ndarray  #: (N, C, 3) [cx, cy, r]
+    circle_height: np.ndarray  #: (N, C)
+
+
+class Robots(NamedTuple):
+    """The robots' state, one row per env (a step updates pose, last_cmd and steps; every sensing
+    pass advances scan_count)."""
+
+    pose: np.ndarray  #: (N, 3) [x, y, yaw], yaw in (-pi, pi]
+    goal: np.ndarray  #: (N, 2) [x, y]
+    last_cmd: np.ndarray  #: (N, 2) the executed (clipped) command [v m/s, w rad/s]
+    steps: np.ndarray  #: (N,) int64 steps into the episode
+    noise_key: np.ndarray  #: (N,) uint64 the env's range-noise stream (noise.seed_key)
+    scan_count: np.ndarray  #: (N,) int64 scans drawn from that stream so far
+
+
+class Lidar(NamedTuple):
+    """The sensor model (lidar.py): channels, beams and range noise."""
+
+    mount_height: float  #: z0, height of the lidar above the floor
+    slopes: np.ndarray  #: (channels,) tan(elevation); [0.0] is the flat 2-D mode
+    beam_cos: np.ndarray  #: (B,) cos of the beam angles in the heading frame (BEAM_COS)
+    beam_sin: np.ndarray  #: (B,) sin of them (BEAM_SIN)
+    noise_std: float  #: std of the Gaussian range noise (0: none)
+    noise_table: np.ndarray  #: (noise.TABLE_SIZE,) the standard-normal values a hash picks from
+
+
+class StepOutputs(NamedTuple):
+    """What :func:`sense_step` writes per env (the flags only on a step)."""
+
+    scan: np.ndarray  #: (N, B) ranges (horizontal distance, MAX_RANGE for no return)
+    obs: np.ndarray  #: (N, 24) float32 [20 bags, delta, theta, v, w]
+    l_min: np.ndarray  #: (N,) the nearest reading (min over the scan)
+    at_goal: np.ndarray  #: (N,) bool delta < ETA_DELTA
+    collision: np.ndarray  #: (N,) bool l_min < ETA_L or the body overlaps an obstacle, not at the goal
+    truncated: np.ndarray  #: (N,) bool steps >= max_steps, neither at the goal nor collided
+
+
+# ------------------------------------------------------------------------------ small helpers
 @njit
 def _splitmix(z):
+    """The SplitMix64 finalizer of a uint64 (wrapping), as noise.splitmix64."""
     z = z + _GOLDEN
     z = (z ^ (z >> _S30)) * _M1
     z = (z ^ (z >> _S27)) * _M2
@@ -105,115 +170,148 @@ def _fatan(x):
 
 
 @njit
-def _visible(d, h, z0, slopes):
+def _visible(d, height, mount_height, slopes):
+    """Whether some channel's beam at horizontal distance d is between the floor and ``height``."""
     for k in range(slopes.shape[0]):
-        z = z0 + d * slopes[k]
-        if z >= 0.0 and z <= h:
+        z = mount_height + d * slopes[k]
+        if z >= 0.0 and z <= height:
             return True
     return False
 
 
 @njit
-def _beam_range(lo, hi, nb):
+def _beam_range(lo, hi, n_beams):
     """First and last beam whose angle may lie in [lo, hi] (rad, heading frame), clipped."""
     i0 = int(math.ceil((lo - BEAM0) / STEP - EPS_IDX))
     i1 = int(math.floor((hi - BEAM0) / STEP + EPS_IDX))
     if i0 < 0:
         i0 = 0
-    if i1 > nb - 1:
-        i1 = nb - 1
+    if i1 > n_beams - 1:
+        i1 = n_beams - 1
     return i0, i1
 
 
 @njit
-def sense_step(idx, move, vw, pose, last_cmd, steps, goal, max_steps,
-               segs, seg_h, seg_orient, seg_shape, n_shapes, circles, circ_h,
-               z0, slopes, noise_std, keys, counters, table,
-               beam_c, beam_s, scan, obs, l_min, f_goal, f_coll, f_trunc):
-    """Step (``move``: integrate ``vw`` first, then check the episode ends) or only sense the envs
-    ``idx``, writing pose, last_cmd, steps, scan, obs, l_min and the flags in place.
+def _segment_distance2(px, py, x0, y0, x1, y1):
+    """Squared distance from (px, py) to the segment (x0, y0)-(x1, y1), as
+    geometry.point_segment_distance computes it (t = the clipped projection; its division is
+    skipped where the clip decides)."""
+    dx = x1 - x0
+    dy = y1 - y0
+    length2 = dx * dx + dy * dy
+    tn = (px - x0) * dx + (py - y0) * dy
+    if tn <= 0.0 or length2 <= 0.0:
+        t = 0.0
+    elif tn >= length2:
+        t = 1.0
+    else:
+        t = tn / length2
+    ex = px - (x0 + t * dx)
+    ey = py - (y0 + t * dy)
+    return ex * ex + ey * ey
 
-    seg_orient (S,): +1 / -1 for a segment of a counter-clockwise / clockwise closed outline, 0 for
-    an open segment or a degenerate outline; seg_shape (S,): its outline id (-1: open)."""
-    nb = beam_c.shape[0]
-    n_seg = segs.shape[1]
-    n_circ = circles.shape[1]
+
+# ------------------------------------------------------------------------------ step and sense
+@njit
+def sense_step(envs, move, commands, max_steps, robots, obstacles, lidar, out):
+    """Step or only sense the envs ``envs`` (K,) int64, in place.
+
+    A step (``move``) clips ``commands`` (N, 2) [v m/s, w rad/s] to [0, V_MAX] x [-W_MAX, W_MAX]
+    and moves each robot along the exact unicycle arc over DT (as core.unicycle; :class:`Robots`
+    pose, last_cmd and steps change), then senses and checks the episode ends (goal: delta <
+    ETA_DELTA; collision: l_min < ETA_L or the ROBOT_RADIUS body overlapping an obstacle or its
+    centre inside a closed outline; truncation: steps >= ``max_steps``). Sensing casts the beams
+    of ``lidar`` against ``obstacles``, adds range noise (the env's scan_count advances) and writes
+    :class:`StepOutputs` scan (N, B) m, obs (N, 24) float32 [bags, delta, theta, v, w], l_min (N,) m,
+    and on a step the flags at_goal, collision, truncated (N,) bool."""
+    # the fields read in the loops, once (a field read in a loop may cost a reference count)
+    pose, last_cmd, steps = robots.pose, robots.last_cmd, robots.steps
+    segments, segment_height = obstacles.segments, obstacles.segment_height
+    outline, orientation, n_outlines = obstacles.outline, obstacles.orientation, obstacles.n_outlines
+    circles, circle_height = obstacles.circles, obstacles.circle_height
+    z0, slopes, beam_cos, beam_sin = lidar.mount_height, lidar.slopes, lidar.beam_cos, lidar.beam_sin
+    noise_std, noise_table = lidar.noise_std, lidar.noise_table
+    scan, obs = out.scan, out.obs
+    n_beams = beam_cos.shape[0]
+    n_segments = segments.shape[1]
+    n_circles = circles.shape[1]
     flat = slopes.shape[0] == 1 and slopes[0] == 0.0  # 2-D: visibility does not depend on d
-    seen_flat = z0 >= 0.0  # z = z0 in 2-D mode; visible when 0 <= z0 <= h
-    ux = np.empty(nb)
-    uy = np.empty(nb)
-    inside = np.zeros(max(n_shapes, 1), dtype=np.int64)
-    for j in range(idx.shape[0]):
-        e = idx[j]
-        px = pose[e, 0]
-        py = pose[e, 1]
-        yaw = pose[e, 2]
-        if move:
-            v = vw[e, 0]
+    seen_flat = z0 >= 0.0  # z = z0 in 2-D mode; visible when 0 <= z0 <= height
+    beam_x = np.empty(n_beams)  # beam directions in the world frame
+    beam_y = np.empty(n_beams)
+    inside = np.zeros(max(n_outlines, 1), dtype=np.int64)
+    for j in range(envs.shape[0]):
+        env = envs[j]
+        x = pose[env, 0]
+        y = pose[env, 1]
+        yaw = pose[env, 2]
+        if move:  # clip the command, drive along the arc
+            v = commands[env, 0]
             v = 0.0 if v < 0.0 else (V_MAX if v > V_MAX else v)
-            w = vw[e, 1]
+            w = commands[env, 1]
             w = -W_MAX if w < -W_MAX else (W_MAX if w > W_MAX else w)
-            half = 0.5 * w * DT
-            y = PI * (half / PI)  # np.sinc(half / pi) = sin(y) / y
-            if y == 0.0:
-                y = 2.220446049250313e-16
-            chord = v * DT * (math.sin(y) / y)
-            mid = yaw + half
-            px = px + chord * math.cos(mid)
-            py = py + chord * math.sin(mid)
+            half_turn = 0.5 * w * DT
+            sinc_arg = PI * (half_turn / PI)  # np.sinc(half_turn / pi) = sin(sinc_arg) / sinc_arg
+            if sinc_arg == 0.0:
+                sinc_arg = 2.220446049250313e-16
+            chord = v * DT * (math.sin(sinc_arg) / sinc_arg)
+            mid = yaw + half_turn
+            x = x + chord * math.cos(mid)
+            y = y + chord * math.sin(mid)
             yaw = _wrap(yaw + w * DT)
-            pose[e, 0] = px
-            pose[e, 1] = py
-            pose[e, 2] = yaw
-            last_cmd[e, 0] = v
-            last_cmd[e, 1] = w
-            steps[e] += 1
-        cyaw = math.cos(yaw)
-        syaw = math.sin(yaw)
-        sc = scan[e]
-        for r in range(nb):
-            ux[r] = cyaw * beam_c[r] - syaw * beam_s[r]
-            uy[r] = syaw * beam_c[r] + cyaw * beam_s[r]
-            sc[r] = MAX_RANGE
+            pose[env, 0] = x
+            pose[env, 1] = y
+            pose[env, 2] = yaw
+            last_cmd[env, 0] = v
+            last_cmd[env, 1] = w
+            steps[env] += 1
+        cos_yaw = math.cos(yaw)
+        sin_yaw = math.sin(yaw)
+        ranges = scan[env]
+        for r in range(n_beams):
+            beam_x[r] = cos_yaw * beam_cos[r] - sin_yaw * beam_sin[r]
+            beam_y[r] = sin_yaw * beam_cos[r] + cos_yaw * beam_sin[r]
+            ranges[r] = MAX_RANGE
         if flat or move:  # which closed outlines contain the robot (even-odd rule, as geometry.inside_shapes)
-            for k in range(n_shapes):
+            for k in range(n_outlines):
                 inside[k] = 0
-            for s in range(n_seg):
-                k = seg_shape[s]
+            for s in range(n_segments):
+                k = outline[s]
                 if k >= 0:
-                    y0 = segs[e, s, 1]
-                    y1 = segs[e, s, 3]
-                    if (y0 > py) != (y1 > py):
-                        x0 = segs[e, s, 0]
-                        xc = x0 + (py - y0) * (segs[e, s, 2] - x0) / (y1 - y0)
-                        if px < xc:
+                    y0 = segments[env, s, 1]
+                    y1 = segments[env, s, 3]
+                    if (y0 > y) != (y1 > y):
+                        x0 = segments[env, s, 0]
+                        x_cross = x0 + (y - y0) * (segments[env, s, 2] - x0) / (y1 - y0)
+                        if x < x_cross:
                             inside[k] ^= 1
-        body2 = np.inf
-        for s in range(n_seg):
-            x0 = segs[e, s, 0]
-            y0 = segs[e, s, 1]
-            x1 = segs[e, s, 2]
-            y1 = segs[e, s, 3]
+        # segments
+        nearest2 = np.inf  # squared distance to the nearest segment (on a step)
+        for s in range(n_segments):
+            x0 = segments[env, s, 0]
+            y0 = segments[env, s, 1]
+            x1 = segments[env, s, 2]
+            y1 = segments[env, s, 3]
             sx = x1 - x0
             sy = y1 - y0
             if move:  # body overlap: point-segment distance, as geometry.point_segment_distance
-                dd = _seg_dist2(px, py, x0, y0, x1, y1)
-                if dd < body2:
-                    body2 = dd
-            h = seg_h[e, s]
-            if flat and not (seen_flat and z0 <= h):
+                dist2 = _segment_distance2(x, y, x0, y0, x1, y1)
+                if dist2 < nearest2:
+                    nearest2 = dist2
+            height = segment_height[env, s]
+            if flat and not (seen_flat and z0 <= height):
                 continue
-            qx = x0 - px
-            qy = y0 - py
-            cr = qx * sy - qy * sx  # d = cr / den
+            qx = x0 - x
+            qy = y0 - y
+            cross = qx * sy - qy * sx  # a beam's distance is cross / den
             if flat:
-                o = seg_orient[s]
-                if o != 0 and inside[seg_shape[s]] == 0 and o * cr > 0.0:
+                o = orientation[s]
+                if o != 0 and inside[outline[s]] == 0 and o * cross > 0.0:
                     continue  # back face of a closed outline the robot is outside of
-            ax = qx * cyaw + qy * syaw  # end points in the heading frame (forward, left)
-            ay = qy * cyaw - qx * syaw
-            bx = (x1 - px) * cyaw + (y1 - py) * syaw
-            by = (y1 - py) * cyaw - (x1 - px) * syaw
+            ax = qx * cos_yaw + qy * sin_yaw  # end points in the heading frame (forward, left)
+            ay = qy * cos_yaw - qx * sin_yaw
+            bx = (x1 - x) * cos_yaw + (y1 - y) * sin_yaw
+            by = (y1 - y) * cos_yaw - (x1 - x) * sin_yaw
             if ax < 0.0 and bx < 0.0:
                 continue  # wholly behind: no beam (all point forward) reaches it
             if ax > 0.0 and bx > 0.0:
@@ -235,118 +333,102 @@ def sense_step(idx, move, vw, pose, last_cmd, steps, goal, max_steps,
                 else:
                     lo = -HALF_PI
                     hi = HALF_PI
-            i0, i1 = _beam_range(lo, hi, nb)
+            i0, i1 = _beam_range(lo, hi, n_beams)
             for r in range(i0, i1 + 1):
-                den = ux[r] * sy - uy[r] * sx
+                den = beam_x[r] * sy - beam_y[r] * sx
                 if abs(den) <= 1e-12:
                     continue
-                # the reference's d = cr / den >= 0 and t = tn / den in [-T_SLACK, T_HI], deciding by
-                # signs where that is exact and dividing only where t may lie outside [0, 1]
-                tn = qx * uy[r] - qy * ux[r]
+                # the reference's d = cross / den >= 0 and t = tn / den in [-T_SLACK, T_HI], deciding
+                # by signs where that is exact and dividing only where t may lie outside [0, 1]
+                tn = qx * beam_y[r] - qy * beam_x[r]
                 if den > 0.0:
-                    if cr < 0.0 or (tn < 0.0 and tn / den < -T_SLACK) or (tn > den and tn / den > T_HI):
+                    if cross < 0.0 or (tn < 0.0 and tn / den < -T_SLACK) or (tn > den and tn / den > T_HI):
                         continue
-                elif cr > 0.0 or (tn > 0.0 and tn / den < -T_SLACK) or (tn < den and tn / den > T_HI):
+                elif cross > 0.0 or (tn > 0.0 and tn / den < -T_SLACK) or (tn < den and tn / den > T_HI):
                     continue
-                d = cr / den
-                if d < sc[r] and (flat or _visible(d, h, z0, slopes)):
-                    sc[r] = d
-        body = body2 < BODY2
+                d = cross / den
+                if d < ranges[r] and (flat or _visible(d, height, z0, slopes)):
+                    ranges[r] = d
+        overlap = nearest2 < BODY2
         if move:  # a centre inside a closed outline overlaps it, however far the outline is
-            for k in range(n_shapes):
+            for k in range(n_outlines):
                 if inside[k]:
-                    body = True
-        for c in range(n_circ):
-            fx = circles[e, c, 0] - px
-            fy = circles[e, c, 1] - py
-            rad = circles[e, c, 2]
+                    overlap = True
+        # circles
+        for c in range(n_circles):
+            fx = circles[env, c, 0] - x
+            fy = circles[env, c, 1] - y
+            rad = circles[env, c, 2]
             if move and math.hypot(fx, fy) - rad < ROBOT_RADIUS:
-                body = True
-            h = circ_h[e, c]
-            if flat and not (seen_flat and z0 <= h):
+                overlap = True
+            height = circle_height[env, c]
+            if flat and not (seen_flat and z0 <= height):
                 continue
-            cc = fx * fx + fy * fy - rad * rad
+            cc = fx * fx + fy * fy - rad * rad  # > 0: the robot is outside the circle
             if cc <= 0.0:
                 lo = -HALF_PI
                 hi = HALF_PI
             else:
-                fwd = fx * cyaw + fy * syaw
+                fwd = fx * cos_yaw + fy * sin_yaw
                 if fwd < -rad:
                     continue
-                lat = fy * cyaw - fx * syaw
-                half = math.asin(min(1.0, rad / math.sqrt(fx * fx + fy * fy)))
+                lat = fy * cos_yaw - fx * sin_yaw
+                half_span = math.asin(min(1.0, rad / math.sqrt(fx * fx + fy * fy)))
                 phi = math.atan2(lat, fwd)
-                lo = phi - half
-                hi = phi + half
+                lo = phi - half_span
+                hi = phi + half_span
             for shift in (-TWO_PI, 0.0, TWO_PI):
                 if hi + shift < -HALF_PI - STEP or lo + shift > HALF_PI + STEP:
                     continue
-                i0, i1 = _beam_range(lo + shift, hi + shift, nb)
+                i0, i1 = _beam_range(lo + shift, hi + shift, n_beams)
                 for r in range(i0, i1 + 1):
                     if cc <= 0.0:
                         d = 0.0
                     else:
-                        b = ux[r] * fx + uy[r] * fy
+                        b = beam_x[r] * fx + beam_y[r] * fy
                         disc = b * b - cc
                         if disc < 0.0:
                             continue
                         d = b - math.sqrt(disc)
                         if d < 0.0:
                             continue
-                    if d < sc[r] and (flat or _visible(d, h, z0, slopes)):
-                        sc[r] = d
+                    if d < ranges[r] and (flat or _visible(d, height, z0, slopes)):
+                        ranges[r] = d
+        # range noise: the standard normals of scan scan_count of the env's stream (as noise.gaussian)
         if noise_std > 0.0:
-            key = keys[e] + np.uint64(counters[e]) * np.uint64(nb) * _GOLDEN
-            for r in range(nb):
-                if sc[r] < MAX_RANGE:
-                    hh = _splitmix(key + np.uint64(r) * _GOLDEN)
-                    val = sc[r] + noise_std * table[hh >> _SHIFT]
-                    sc[r] = 0.0 if val < 0.0 else (MAX_RANGE if val > MAX_RANGE else val)
-        counters[e] += 1
-        lm = np.inf
-        for b in range(N_BAGS):
-            m = sc[BAG * b]
+            key = robots.noise_key[env] + np.uint64(robots.scan_count[env]) * np.uint64(n_beams) * _GOLDEN
+            for r in range(n_beams):
+                if ranges[r] < MAX_RANGE:
+                    h = _splitmix(key + np.uint64(r) * _GOLDEN)
+                    val = ranges[r] + noise_std * noise_table[h >> _SHIFT]
+                    ranges[r] = 0.0 if val < 0.0 else (MAX_RANGE if val > MAX_RANGE else val)
+        robots.scan_count[env] += 1
+        # observation: N_BAGS bags of BAG beams (the min of each), delta, theta, v, w
+        l_min = np.inf
+        for bag in range(N_BAGS):
+            m = ranges[BAG * bag]
             for i in range(1, BAG):
-                if sc[BAG * b + i] < m:
-                    m = sc[BAG * b + i]
-            obs[e, b] = m
-            if m < lm:
-                lm = m
-        dx = goal[e, 0] - px
-        dy = goal[e, 1] - py
-        obs[e, N_BAGS] = math.hypot(dx, dy)
-        obs[e, N_BAGS + 1] = _wrap(math.atan2(dy, dx) - yaw)
-        obs[e, N_BAGS + 2] = last_cmd[e, 0]
-        obs[e, N_BAGS + 3] = last_cmd[e, 1]
-        l_min[e] = lm
+                if ranges[BAG * bag + i] < m:
+                    m = ranges[BAG * bag + i]
+            obs[env, bag] = m
+            if m < l_min:
+                l_min = m
+        dx = robots.goal[env, 0] - x
+        dy = robots.goal[env, 1] - y
+        obs[env, N_BAGS] = math.hypot(dx, dy)
+        obs[env, N_BAGS + 1] = _wrap(math.atan2(dy, dx) - yaw)
+        obs[env, N_BAGS + 2] = last_cmd[env, 0]
+        obs[env, N_BAGS + 3] = last_cmd[env, 1]
+        out.l_min[env] = l_min
         if move:
-            g = obs[e, N_BAGS] < ETA_DELTA32
-            col = (lm < ETA_L or body) and not g
-            f_goal[e] = g
-            f_coll[e] = col
-            f_trunc[e] = steps[e] >= max_steps and not g and not col
+            at_goal = obs[env, N_BAGS] < ETA_DELTA32
+            collision = (l_min < ETA_L or overlap) and not at_goal
+            out.at_goal[env] = at_goal
+            out.collision[env] = collision
+            out.truncated[env] = steps[env] >= max_steps and not at_goal and not collision
 
 
-# ---------------------------------------------------------------------------------- clearance
-@njit
-def _seg_dist2(px, py, x0, y0, x1, y1):
-    """Squared point-segment distance, as geometry.point_segment_distance computes it (t = the
-    clipped projection; its division is skipped where the clip decides)."""
-    dx = x1 - x0
-    dy = y1 - y0
-    ll = dx * dx + dy * dy
-    tn = (px - x0) * dx + (py - y0) * dy
-    if tn <= 0.0 or ll <= 0.0:
-        t = 0.0
-    elif tn >= ll:
-        t = 1.0
-    else:
-        t = tn / ll
-    ex = px - (x0 + t * dx)
-    ey = py - (y0 + t * dy)
-    return ex * ex + ey * ey
-
-
+# ------------------------------------------------------------------------------ clearance
 @njit
 def point_clearance(px, py, segs, shape, n_shapes, circles, parity):
     """Distance from (px, py) to the nearest obstacle surface, 0 inside an obstacle (as
@@ -359,7 +441,7 @@ def point_clearance(px, py, segs, shape, n_shapes, circles, parity):
         y0 = segs[s, 1]
         x1 = segs[s, 2]
         y1 = segs[s, 3]
-        dd = _seg_dist2(px, py, x0, y0, x1, y1)
+        dd = _segment_distance2(px, py, x0, y0, x1, y1)
         if dd < d2:
             d2 = dd
         k = shape[s]
@@ -432,7 +514,7 @@ def _movers_ok(px, py, T, e, n_placed, mover_pose, m_box, m_R, m_rin, m_rad, m_o
                 y0 = segs[e, s, 1]
                 x1 = segs[e, s, 2]
                 y1 = segs[e, s, 3]
-                dd = _seg_dist2(px, py, x0, y0, x1, y1)
+                dd = _segment_distance2(px, py, x0, y0, x1, y1)
                 if dd < d2:
                     d2 = dd
                 if (y0 > py) != (y1 > py) and px < x0 + (py - y0) * (x1 - x0) / (y1 - y0):
@@ -681,3 +763,26 @@ def spawn(idx, U, n_u, place_movers, sample_sg, regions, cdf,
                                m_box, m_hw, m_hh, m_R, m_rin, m_rad, m_height, m_off, m_clear, m_avoid,
                                s_clear, dmin, dmax, placed[j], fix_s, fix_g, fixed_start, fixed_goal,
                                mover_pose, segs, seg_h, circles, circ_h, start_out, goal_out, parity)
+
+
+# ------------------------------------------------------------------------------ entry points
+# Numba types every argument of a call from Python: an array in about 0.1 us, a named tuple in
+# about 0.7 us more (it reads the class and field names each time), and a tuple built in Python
+# costs some 0.4 us; a single-env step takes about 17 us in all. So BatchSim calls the kernels
+# through entries, which take the named tuples' fields as positional arguments (in the
+# tuples' order) and build the tuples inside, where that costs nothing. sense_step is called
+# from its entry, which costs about 0.4 us a step, as compiling it in would cost about 1.5 s
+# more (Numba's inliner).
+
+@njit
+def sense_step_entry(envs, move, commands, max_steps,
+                     pose, goal, last_cmd, steps, noise_key, scan_count,
+                     segments, segment_height, outline, orientation, n_outlines, circles, circle_height,
+                     mount_height, slopes, beam_cos, beam_sin, noise_std, noise_table,
+                     scan, obs, l_min, at_goal, collision, truncated):
+    """:func:`sense_step` (envs, move, commands, max_steps, ``*robots, *obstacles, *lidar, *out``)."""
+    sense_step(envs, move, commands, max_steps,
+               Robots(pose, goal, last_cmd, steps, noise_key, scan_count),
+               Obstacles(segments, segment_height, outline, orientation, n_outlines, circles, circle_height),
+               Lidar(mount_height, slopes, beam_cos, beam_sin, noise_std, noise_table),
+               StepOutputs(scan, obs, l_min, at_goal, collision, truncated))

@@ -304,14 +304,39 @@ def test_python_fallback_matches_compiled():
     for x, y in zip(*outs):
         assert np.array_equal(x, y)
     vw = np.array([[0.5, 0.3], [1.0, -0.4]])
-    for sim, f in ((a, kernels.sense_step), (b, kernels.sense_step.py_func)):
+    for sim, compiled in ((a, True), (b, False)):  # compiled: the entry BatchSim calls, with the tuples' fields
+        tuples = (kernels.Robots(sim.pose, sim.goal, sim.last_cmd, sim.steps, sim._keys, sim._counters),
+                  kernels.Obstacles(sim.segs, sim.seg_h, sim.shape, sim._orient, sim._n_shapes, sim.circles,
+                                    sim.circ_h),
+                  kernels.Lidar(0.3, sim._slopes, kernels.BEAM_COS, kernels.BEAM_SIN, 0.01, sim._table),
+                  kernels.StepOutputs(sim.scan, sim.obs, sim._lmin, sim._f_goal, sim._f_coll, sim._f_trunc))
         with np.errstate(over="ignore"):  # the uint64 hashing wraps by design
-            f(idx, True, vw, sim.pose, sim.last_cmd, sim.steps, sim.goal, 500, sim.segs, sim.seg_h, sim._orient,
-              sim.shape, sim._n_shapes, sim.circles, sim.circ_h, 0.3, sim._slopes, 0.01, sim._keys, sim._counters,
-              sim._table, kernels.BEAM_COS, kernels.BEAM_SIN, sim.scan, sim.obs, sim._lmin, sim._f_goal,
-              sim._f_coll, sim._f_trunc)
+            if compiled:
+                kernels.sense_step_entry(idx, True, vw, 500, *(x for t in tuples for x in t))
+            else:
+                kernels.sense_step.py_func(idx, True, vw, 500, *tuples)
     np.testing.assert_allclose(a.scan, b.scan, rtol=0, atol=1e-12)
     assert np.array_equal(a.pose, b.pose) and np.array_equal(a._f_coll, b._f_coll)
+
+
+def test_entries_take_the_named_tuples_fields_in_order():
+    """sense_step_entry: after its leading arguments, one parameter per field of the kernel's
+    named tuples (nested ones flattened), named after it (a prefix allowed)."""
+    import inspect
+    import typing
+
+    def fields(t):
+        hints = typing.get_type_hints(t)
+        return [f for name in t._fields
+                for f in (fields(hints[name]) if issubclass(hints[name], tuple) else [name])]
+
+    def check(entry, n_lead, groups):
+        params = list(inspect.signature(entry.py_func).parameters)[n_lead:]
+        want = [f for g in groups for f in (fields(g) if isinstance(g, type) else [g])]
+        assert len(params) == len(want) and all(p == f or p.endswith("_" + f) for p, f in zip(params, want)), (
+            params, want)
+
+    check(kernels.sense_step_entry, 4, [kernels.Robots, kernels.Obstacles, kernels.Lidar, kernels.StepOutputs])
 
 
 def test_env_commands_and_reward_fast_paths():
