@@ -178,25 +178,26 @@ class BatchSim:
         first = static.n_shapes
         self.shape = np.concatenate([static.shape, np.repeat(np.arange(first, first + n_box), 4)])
         self.mover_pose = np.zeros((n, len(self.movers), 3))
-        # movers as the spawn kernel sees them: a box's outline sits at segs[:, off:off + 4]
+        # movers as the spawn kernel sees them: a box's outline sits at segs[:, first:first + 4]
         mv = self.movers
         box = [m.type == "box" for m in mv]
-        offs, bi, ci = [], 0, 0
+        firsts, bi, ci = [], 0, 0
         for b in box:
-            offs.append(s0 + 4 * bi if b else c0 + ci)
+            firsts.append(s0 + 4 * bi if b else c0 + ci)
             bi, ci = bi + b, ci + (not b)
         half = [(m.size[0] / 2, m.size[1] / 2) if b else (0.0, 0.0) for m, b in zip(mv, box)]
         radius = [mover_radius(m) for m in mv]
-        self._mv = dict(
-            m_box=np.array(box, dtype=np.bool_), m_hw=np.array([h[0] for h in half]),
-            m_hh=np.array([h[1] for h in half]), m_R=np.array(radius, dtype=np.float64),
-            m_rin=np.array([min(h) if b else m.radius for m, h, b in zip(mv, half, box)], dtype=np.float64),
-            m_rad=np.array([m.radius for m in mv], dtype=np.float64),
-            m_height=np.array([m.height for m in mv], dtype=np.float64), m_off=np.array(offs, dtype=np.int64),
-            m_clear=np.array([r + 0.3 for r in radius], dtype=np.float64),
-            m_avoid=np.array([2 * r + 0.8 for r in radius], dtype=np.float64))
+        self._mover_bounds = kernels.MoverBounds(
+            is_box=np.array(box, dtype=np.bool_), cover_radius=np.array(radius, dtype=np.float64),
+            in_radius=np.array([min(h) if b else m.radius for m, h, b in zip(mv, half, box)], dtype=np.float64),
+            first=np.array(firsts, dtype=np.int64))
+        self._mover_placement = kernels.MoverPlacement(
+            half_x=np.array([h[0] for h in half]), half_y=np.array([h[1] for h in half]),
+            height=np.array([m.height for m in mv], dtype=np.float64),
+            static_clearance=np.array([r + 0.3 for r in radius], dtype=np.float64),
+            spacing=np.array([2 * r + 0.8 for r in radius], dtype=np.float64))
         self._placed = np.zeros(n, dtype=bool)  # movers placed at least once in env k
-        self._spawn_args = None  # the spawn kernel's world data, built at the first reset that samples
+        self._spawn_world: Optional[kernels.SpawnWorld] = None  # built at the first reset that samples
         self._n_shapes = first + n_box
         # the 2-D ray cast may skip a closed outline's back faces: the kernel needs their orientation
         # (a mover box's outline is counter-clockwise, as Obstacle.polygon() lists it)
@@ -276,40 +277,43 @@ class BatchSim:
         ``start`` (K, 3) / ``goal`` (K, 2): fixed ends. Movers keep clear of them; with one end
         fixed only the other is sampled, within the goal distance of the fixed one (the rows
         returned for a fixed end are not written)."""
-        fixed = self._spawn_args
-        if fixed is None:  # the world's spawn data: built once, read-only
-            g, st, mv = spawn_grid(self.world, self.static), self.static, self._mv
-            fixed = self._spawn_args = (
-                g.regions, g.cdf, st.segs, st.shape, st.n_shapes, st.circles, g.grid, g.x0, g.y0, g.h, g.margin,
-                mv["m_box"], mv["m_hw"], mv["m_hh"], mv["m_R"], mv["m_rin"], mv["m_rad"], mv["m_height"],
-                mv["m_off"], mv["m_clear"], mv["m_avoid"], float(self.world.spawn.clearance))
+        world = self._spawn_world
+        if world is None:  # the world's spawn data: built once, read-only
+            g, st = spawn_grid(self.world, self.static), self.static
+            world = self._spawn_world = kernels.SpawnWorld(
+                regions=g.regions, cdf=g.cdf, clearance=float(self.world.spawn.clearance),
+                static=kernels.StaticMap(st.segs, st.shape, st.n_shapes, st.circles),
+                grid=kernels.ClearanceGrid(g.grid, g.x0, g.y0, g.h, g.margin), movers=self._mover_bounds,
+                placement=self._mover_placement)
+            self._spawn_fields = kernels.flat_fields(world)  # what kernels.spawn_entry takes
         k_n = idx.size
         u = np.empty((k_n, RESET_UNIFORMS))
         rngs = self._rngs
         for j, k in enumerate(idx.tolist()):
             rngs[k].random(out=u[j])
-        start_out, goal_out = np.empty((k_n, 3)), np.empty((k_n, 2))
-        status = np.empty(k_n, dtype=np.int64)
-        dmin, dmax = float(self.goal_distance[0]), float(self.goal_distance[1])
+        start_out, goal_out, status = np.empty((k_n, 3)), np.empty((k_n, 2)), np.empty(k_n, dtype=np.int64)
         placed = np.ones(k_n, dtype=np.bool_) if movers else self._placed[idx]
-        ends = (start is not None, goal is not None, _xy_rows(start, k_n), _xy_rows(goal, k_n))
-        state = (self.mover_pose, self.segs, self.seg_h, self.circles, self.circ_h)
-        kernels.spawn(idx, u, np.full(k_n, RESET_UNIFORMS, dtype=np.int64), movers, start_goal, *fixed, dmin, dmax,
-                      placed, *ends, *state, start_out, goal_out, status)
+        fix_s, fix_g = start is not None, goal is not None
+        start_xy, goal_xy = _xy_rows(start, k_n), _xy_rows(goal, k_n)
+        dmin, dmax = float(self.goal_distance[0]), float(self.goal_distance[1])
+        obstacles = (self.segs, self.seg_h, self.shape, self._orient, self._n_shapes, self.circles, self.circ_h)
+        kernels.spawn_entry(idx, u, np.full(k_n, RESET_UNIFORMS, dtype=np.int64), movers, start_goal, placed,
+                            *self._spawn_fields, fix_s, fix_g, start_xy, goal_xy, dmin, dmax,  # SpawnWorld, StartGoal
+                            *obstacles, self.mover_pose, start_out, goal_out, status)  # Obstacles, Spawned
         if status.any():
             for j in np.flatnonzero(status == kernels.NEED_MORE):  # rare: a reset that needs more uniforms
                 buf = u[j]
-                one = (ends[0], ends[1], ends[2][j:j + 1], ends[3][j:j + 1])
                 while status[j] == kernels.NEED_MORE:
                     buf = np.concatenate([buf, rngs[idx[j]].random(buf.size)])
-                    kernels.spawn(idx[j:j + 1], buf[None, :], np.array([buf.size], dtype=np.int64), movers,
-                                  start_goal, *fixed, dmin, dmax, placed[j:j + 1], *one, *state, start_out[j:j + 1],
-                                  goal_out[j:j + 1], status[j:j + 1])
+                    kernels.spawn_entry(idx[j:j + 1], buf[None, :], np.array([buf.size], dtype=np.int64), movers,
+                                        start_goal, placed[j:j + 1], *self._spawn_fields, fix_s, fix_g,
+                                        start_xy[j:j + 1], goal_xy[j:j + 1], dmin, dmax, *obstacles,
+                                        self.mover_pose, start_out[j:j + 1], goal_out[j:j + 1], status[j:j + 1])
             if (status == kernels.MOVER_FAILED).any():
                 raise SpawnError(f"{self.world.source}: no free place for a mover after {kernels.MOVER_TRIES} tries"
-                                 + (" clear of the fixed start/goal" if ends[0] or ends[1] else ""))
+                                 + (" clear of the fixed start/goal" if fix_s or fix_g else ""))
             if (status == kernels.START_GOAL_FAILED).any():
-                raise SpawnError(self._start_goal_failure(ends[0], ends[1], dmin, dmax))
+                raise SpawnError(self._start_goal_failure(fix_s, fix_g, dmin, dmax))
         if movers:
             self._placed[idx] = True
         return start_out, goal_out

@@ -1,15 +1,20 @@
 """Compiled (Numba, serial, one thread) kernels of the simulator's 'numba' backend and its resets.
 
-The step kernel takes its arrays grouped in named tuples (Numba compiles a named tuple of
-arrays into one argument, and ``obstacles.segments`` reads as what it is); the arrays are
-``BatchSim``'s, which the kernel writes in place. ``BatchSim`` calls it through
-:func:`sense_step_entry`, which takes the tuples' fields one by one (faster to call from Python):
+The kernels take their arrays grouped in named tuples (Numba compiles a named tuple of arrays
+into one argument, and ``obstacles.segments`` reads as what it is); the arrays are ``BatchSim``'s,
+which the kernels write in place. ``BatchSim`` calls them through :func:`sense_step_entry` and
+:func:`spawn_entry`, which take the tuples' fields one by one (faster to call from Python):
 
 - :class:`Obstacles`: every env's obstacles as its lidar sees them (the static map's primitives
   followed by the placed movers'), with the closed outlines their segments belong to;
 - :class:`Robots`: the robots' state (pose, goal, last command, step and scan counters);
 - :class:`Lidar`: the sensor model (mount height, channel slopes, beam directions, range noise);
-- :class:`StepOutputs`: what a step or a sensing pass writes (scan, observation, l_min, flags).
+- :class:`StepOutputs`: what a step or a sensing pass writes (scan, observation, l_min, flags);
+- :class:`SpawnWorld`: what a reset samples in, built once per world: the spawn regions and
+  clearance, the :class:`StaticMap` with its :class:`ClearanceGrid`, the :class:`MoverBounds` and
+  :class:`MoverPlacement`;
+- :class:`StartGoal`: the ends a reset asks for (fixed start and/or goal, goal distance);
+- :class:`Spawned`: what a reset writes (sampled start poses and goals, a status per env).
 
 :func:`sense_step` is one fused pass per environment: exact unicycle integration, a ray cast of the
 180 beams, range noise, bagging, the observation and the episode-end checks. It computes what the
@@ -57,11 +62,15 @@ try:
     import numba
 
     njit = numba.njit(cache=True, error_model="numpy")
+    #: a kernel Numba compiles into its entry (see "entry points" below)
+    njit_inline = numba.njit(cache=True, error_model="numpy", inline="always")
 except ImportError:  # pragma: no cover
     numba = None
 
     def njit(f):
         return f
+
+    njit_inline = njit
 
 PI = math.pi
 TWO_PI = 2.0 * math.pi
@@ -138,6 +147,77 @@ class StepOutputs(NamedTuple):
     at_goal: np.ndarray  #: (N,) bool delta < ETA_DELTA
     collision: np.ndarray  #: (N,) bool l_min < ETA_L or the body overlaps an obstacle, not at the goal
     truncated: np.ndarray  #: (N,) bool steps >= max_steps, neither at the goal nor collided
+
+
+class StaticMap(NamedTuple):
+    """The world's static obstacles alone (as geometry.Primitives), for clearance."""
+
+    segments: np.ndarray  #: (S0, 4) [x0, y0, x1, y1]
+    outline: np.ndarray  #: (S0,) int64: closed outline id, -1 for an open segment
+    n_outlines: int
+    circles: np.ndarray  #: (C0, 3) [cx, cy, r]
+
+
+class ClearanceGrid(NamedTuple):
+    """spawn.SpawnGrid: the static clearance at cell centres (read-only)."""
+
+    values: np.ndarray  #: (ny, nx) clearance of the centre of cell [x0 + ix cell, x0 + (ix + 1) cell] x [...]
+    x0: float
+    y0: float
+    cell: float  #: side of a cell
+    margin: float  #: the most a point of a cell differs from its centre in clearance
+
+
+class MoverBounds(NamedTuple):
+    """Where each mover (M,) is and what it blocks, as clearance from it needs: the discs about its
+    centre that bound it and the place of its outline or circle in :class:`Obstacles`."""
+
+    is_box: np.ndarray  #: (M,) bool: a box (its outline: 4 segments), else a circle
+    cover_radius: np.ndarray  #: (M,) R: radius of the disc that covers it (a circle's radius)
+    in_radius: np.ndarray  #: (M,) radius of the disc it covers (a box's smaller half size)
+    first: np.ndarray  #: (M,) int64: index of its first segment (a box) or its circle in Obstacles
+
+
+class MoverPlacement(NamedTuple):
+    """What placing each mover (M,) needs besides its :class:`MoverBounds`."""
+
+    half_x: np.ndarray  #: (M,) a box's half size along its own x axis (0 for a circle)
+    half_y: np.ndarray  #: (M,) and along its y axis
+    height: np.ndarray  #: (M,)
+    static_clearance: np.ndarray  #: (M,) clearance its centre needs from the static obstacles (R + 0.3)
+    spacing: np.ndarray  #: (M,) distance its centre keeps from the movers placed before it (2 R + 0.8)
+
+
+class SpawnWorld(NamedTuple):
+    """What resets sample in; built once per world, read-only."""
+
+    regions: np.ndarray  #: (R, 4) spawn regions [xmin, ymin, xmax, ymax]
+    cdf: np.ndarray  #: (R,) cumulative area share of the regions
+    clearance: float  #: a start or goal's clearance from every obstacle (spawn.clearance)
+    static: StaticMap
+    grid: ClearanceGrid
+    movers: MoverBounds
+    placement: MoverPlacement
+
+
+class StartGoal(NamedTuple):
+    """The ends a reset asks for: fixed ones (the same flags for every env of the call) and the
+    distance range of a sampled goal (or sampled free end) from the start (or fixed end)."""
+
+    fixed_start: bool
+    fixed_goal: bool
+    start: np.ndarray  #: (K, 2) [x, y] of the fixed start (read when fixed_start)
+    goal: np.ndarray  #: (K, 2) [x, y] of the fixed goal (read when fixed_goal)
+    d_min: float
+    d_max: float
+
+
+class Spawned(NamedTuple):
+    """What :func:`spawn` writes per env of the call."""
+
+    start: np.ndarray  #: (K, 3) sampled start pose [x, y, yaw] (not written for a fixed start)
+    goal: np.ndarray  #: (K, 2) sampled goal [x, y] (not written for a fixed goal)
+    status: np.ndarray  #: (K,) int64 OK, NEED_MORE, MOVER_FAILED or START_GOAL_FAILED
 
 
 # ------------------------------------------------------------------------------ small helpers
@@ -430,30 +510,32 @@ def sense_step(envs, move, commands, max_steps, robots, obstacles, lidar, out):
 
 # ------------------------------------------------------------------------------ clearance
 @njit
-def point_clearance(px, py, segs, shape, n_shapes, circles, parity):
-    """Distance from (px, py) to the nearest obstacle surface, 0 inside an obstacle (as
-    :func:`expertnav.core.geometry.clearance`). ``parity`` is scratch of n_shapes ints."""
+def point_clearance(x, y, static, parity):
+    """Distance from (x, y) m to the nearest surface of the :class:`StaticMap` ``static``, 0 inside
+    an obstacle (as :func:`expertnav.core.geometry.clearance`). ``parity``: scratch of
+    n_outlines int64."""
+    segments, outline, n_outlines, circles = static.segments, static.outline, static.n_outlines, static.circles
     d2 = np.inf
-    for k in range(n_shapes):
+    for k in range(n_outlines):
         parity[k] = 0
-    for s in range(segs.shape[0]):
-        x0 = segs[s, 0]
-        y0 = segs[s, 1]
-        x1 = segs[s, 2]
-        y1 = segs[s, 3]
-        dd = _segment_distance2(px, py, x0, y0, x1, y1)
-        if dd < d2:
-            d2 = dd
-        k = shape[s]
-        if k >= 0 and (y0 > py) != (y1 > py):
-            if px < x0 + (py - y0) * (x1 - x0) / (y1 - y0):
+    for s in range(segments.shape[0]):
+        x0 = segments[s, 0]
+        y0 = segments[s, 1]
+        x1 = segments[s, 2]
+        y1 = segments[s, 3]
+        dist2 = _segment_distance2(x, y, x0, y0, x1, y1)
+        if dist2 < d2:
+            d2 = dist2
+        k = outline[s]
+        if k >= 0 and (y0 > y) != (y1 > y):
+            if x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
                 parity[k] ^= 1
     d = math.sqrt(d2)
-    for k in range(n_shapes):
+    for k in range(n_outlines):
         if parity[k]:
             d = 0.0
     for c in range(circles.shape[0]):
-        dc = math.hypot(px - circles[c, 0], py - circles[c, 1]) - circles[c, 2]
+        dc = math.hypot(x - circles[c, 0], y - circles[c, 1]) - circles[c, 2]
         dc = dc if dc > 0.0 else 0.0
         if dc < d:
             d = dc
@@ -461,77 +543,96 @@ def point_clearance(px, py, segs, shape, n_shapes, circles, parity):
 
 
 @njit
-def clearance_many(points, segs, shape, n_shapes, circles):
-    """(P,) :func:`point_clearance` of points (P, 2)."""
+def clearance_many(points, static):
+    """(P,) :func:`point_clearance` of points (P, 2) m."""
     out = np.empty(points.shape[0])
-    parity = np.zeros(max(n_shapes, 1), dtype=np.int64)
+    parity = np.zeros(max(static.n_outlines, 1), dtype=np.int64)
     for i in range(points.shape[0]):
-        out[i] = point_clearance(points[i, 0], points[i, 1], segs, shape, n_shapes, circles, parity)
+        out[i] = point_clearance(points[i, 0], points[i, 1], static, parity)
     return out
 
 
-def static_clearance_grid(segs, shape, n_shapes, circles, x0, y0, nx, ny, h):
-    """(ny, nx) clearance at the centres of the cells [x0 + i h, x0 + (i + 1) h] x [...]."""
-    xs = x0 + (np.arange(nx) + 0.5) * h
-    ys = y0 + (np.arange(ny) + 0.5) * h
+def static_clearance_grid(static, x0, y0, nx, ny, cell):
+    """(ny, nx) clearance from the :class:`StaticMap` ``static`` at the centres of the cells
+    [x0 + i cell, x0 + (i + 1) cell] x [y0 + j cell, ...]."""
+    xs = x0 + (np.arange(nx) + 0.5) * cell
+    ys = y0 + (np.arange(ny) + 0.5) * cell
     pts = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-    return clearance_many(pts, segs, shape, n_shapes, circles).reshape(ny, nx)
+    return clearance_many(pts, static).reshape(ny, nx)
 
 
 @njit
-def _static_ok(px, py, T, grid, gx0, gy0, gh, margin, segs, shape, n_shapes, circles, parity):
-    """clearance(p, static) >= T, from the grid where it decides (the clearance is 1-Lipschitz and a
-    point is within ``margin`` of its cell centre), exactly otherwise."""
-    ix = int(math.floor((px - gx0) / gh))
-    iy = int(math.floor((py - gy0) / gh))
-    if ix >= 0 and iy >= 0 and ix < grid.shape[1] and iy < grid.shape[0]:
-        c0 = grid[iy, ix]
-        if c0 - margin >= T:
+def _static_ok(x, y, clear, static, grid, parity):
+    """clearance((x, y), static) >= clear, from the :class:`ClearanceGrid` where it decides (the
+    clearance is 1-Lipschitz and a point is within ``margin`` of its cell centre), exactly otherwise."""
+    ix = int(math.floor((x - grid.x0) / grid.cell))
+    iy = int(math.floor((y - grid.y0) / grid.cell))
+    values = grid.values
+    if ix >= 0 and iy >= 0 and ix < values.shape[1] and iy < values.shape[0]:
+        centre = values[iy, ix]
+        if centre - grid.margin >= clear:
             return True
-        if c0 + margin < T:
+        if centre + grid.margin < clear:
             return False
-    return point_clearance(px, py, segs, shape, n_shapes, circles, parity) >= T
+    return point_clearance(x, y, static, parity) >= clear
 
 
 @njit
-def _movers_ok(px, py, T, e, n_placed, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs):
-    """clearance(p, the first n_placed movers of env e) >= T (T > 0): disc bounds where they decide,
-    the exact distance to the box outline otherwise."""
+def _movers_ok(x, y, clear, env, n_placed, movers, mover_pose, segments):
+    """clearance((x, y), the first n_placed movers of env) >= clear (> 0): the :class:`MoverBounds`
+    discs where they decide, the exact distance to a box's outline (segments[env, first:first + 4])
+    otherwise."""
     for i in range(n_placed):
-        dx = px - mover_pose[e, i, 0]
-        dy = py - mover_pose[e, i, 1]
-        if m_box[i]:
+        dx = x - mover_pose[env, i, 0]
+        dy = y - mover_pose[env, i, 1]
+        if movers.is_box[i]:
             dc = math.sqrt(dx * dx + dy * dy)
-            if dc - m_R[i] >= T:
+            if dc - movers.cover_radius[i] >= clear:
                 continue
-            if dc - m_rin[i] < T:  # the distance to a box is at most dc - its inradius (or 0 inside)
+            if dc - movers.in_radius[i] < clear:  # the distance to a box is at most dc - its inradius (or 0 inside)
                 return False
-            o = m_off[i]
+            first = movers.first[i]
             d2 = np.inf
-            par = 0
-            for s in range(o, o + 4):
-                x0 = segs[e, s, 0]
-                y0 = segs[e, s, 1]
-                x1 = segs[e, s, 2]
-                y1 = segs[e, s, 3]
-                dd = _segment_distance2(px, py, x0, y0, x1, y1)
-                if dd < d2:
-                    d2 = dd
-                if (y0 > py) != (y1 > py) and px < x0 + (py - y0) * (x1 - x0) / (y1 - y0):
-                    par ^= 1
-            if par or math.sqrt(d2) < T:
+            parity = 0
+            for s in range(first, first + 4):
+                x0 = segments[env, s, 0]
+                y0 = segments[env, s, 1]
+                x1 = segments[env, s, 2]
+                y1 = segments[env, s, 3]
+                dist2 = _segment_distance2(x, y, x0, y0, x1, y1)
+                if dist2 < d2:
+                    d2 = dist2
+                if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
+                    parity ^= 1
+            if parity or math.sqrt(d2) < clear:
                 return False
         else:
-            dc = math.hypot(px - mover_pose[e, i, 0], py - mover_pose[e, i, 1]) - m_rad[i]
-            if (dc if dc > 0.0 else 0.0) < T:
+            dc = math.hypot(x - mover_pose[env, i, 0], y - mover_pose[env, i, 1]) - movers.cover_radius[i]
+            if (dc if dc > 0.0 else 0.0) < clear:
                 return False
     return True
 
 
 @njit
-def _in_regions(px, py, regions):
+def _free_ok(x, y, clear, env, n_check, static, grid, movers, mover_pose, segments, parity):
+    """Whether (x, y) has ``clear`` m of clearance (a start or goal's) from the static obstacles and
+    the first n_check movers of env."""
+    return clear <= 0.0 or (
+        _static_ok(x, y, clear, static, grid, parity)
+        and _movers_ok(x, y, clear, env, n_check, movers, mover_pose, segments))
+
+
+# ------------------------------------------------------------------------------ spawn
+# A reset draws from one buffer of uniforms u (n_u of them usable) through a cursor p: a helper
+# takes p and returns it past the numbers it used, or -1 when the buffer ran out (NEED_MORE).
+# The helpers a candidate point calls take only the arrays they read (Numba counts references to
+# every array an argument holds, on each call).
+
+@njit
+def _in_regions(x, y, regions):
+    """Whether (x, y) lies in one of ``regions`` (R, 4) [xmin, ymin, xmax, ymax] (edges included)."""
     for k in range(regions.shape[0]):
-        if px >= regions[k, 0] and px <= regions[k, 2] and py >= regions[k, 1] and py <= regions[k, 3]:
+        if x >= regions[k, 0] and x <= regions[k, 2] and y >= regions[k, 1] and y <= regions[k, 3]:
             return True
     return False
 
@@ -539,14 +640,14 @@ def _in_regions(px, py, regions):
 @njit
 def _region_point(u, p, n_u, regions, cdf):
     """A uniform random point of one of ``regions`` (picked by their area ``cdf`` when there are
-    several) from the uniform numbers ``u[p:]``: ``(x, y, p after the numbers used)``, or
-    ``p = -1`` when fewer than the numbers needed are left."""
-    n_reg = regions.shape[0]
-    if p + (3 if n_reg > 1 else 2) > n_u:
+    several) from ``u[p:]``: ``(x, y, p after the numbers used)``, or ``p = -1`` when fewer than
+    the numbers needed are left."""
+    n_regions = regions.shape[0]
+    if p + (3 if n_regions > 1 else 2) > n_u:
         return 0.0, 0.0, -1
     k = 0
-    if n_reg > 1:
-        k = min(int(np.searchsorted(cdf, u[p], side="right")), n_reg - 1)
+    if n_regions > 1:
+        k = min(int(np.searchsorted(cdf, u[p], side="right")), n_regions - 1)
         p += 1
     x = regions[k, 0] + (regions[k, 2] - regions[k, 0]) * u[p]
     y = regions[k, 1] + (regions[k, 3] - regions[k, 1]) * u[p + 1]
@@ -554,45 +655,65 @@ def _region_point(u, p, n_u, regions, cdf):
 
 
 @njit
-def _near_fixed(x, y, dist, fix_s, fix_g, fixed_start, fixed_goal, j):
+def _point_around(ax, ay, u, p, n_u, regions, d_min, d_max):
+    """A candidate point d_min-d_max m from (ax, ay), at a distance and bearing uniform from
+    ``u[p], u[p + 1]``: ``(in_range, x, y, p)``, in_range when it lies in the regions and at that
+    distance (its clearance is the caller's to check)."""
+    if p + 2 > n_u:
+        return False, 0.0, 0.0, -1
+    r = d_min + (d_max - d_min) * u[p]
+    bearing = -PI + TWO_PI * u[p + 1]
+    p += 2
+    qx = ax + r * math.cos(bearing)
+    qy = ay + r * math.sin(bearing)
+    if not _in_regions(qx, qy, regions):
+        return False, qx, qy, p
+    dist = math.hypot(qx - ax, qy - ay)
+    if dist < d_min or dist > d_max:
+        return False, qx, qy, p
+    return True, qx, qy, p
+
+
+@njit
+def _near_fixed(x, y, dist, ends, j):
     """Whether (x, y) lies within ``dist`` of env j's fixed start or fixed goal (if any)."""
-    if fix_s and math.hypot(x - fixed_start[j, 0], y - fixed_start[j, 1]) < dist:
+    if ends.fixed_start and math.hypot(x - ends.start[j, 0], y - ends.start[j, 1]) < dist:
         return True
-    return fix_g and math.hypot(x - fixed_goal[j, 0], y - fixed_goal[j, 1]) < dist
+    return ends.fixed_goal and math.hypot(x - ends.goal[j, 0], y - ends.goal[j, 1]) < dist
 
 
 @njit
-def _free_ok(x, y, s_clear, e, n_check, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes, st_circles,
-             parity, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs):
-    """The clearance of a start or goal: ``s_clear`` m from the static obstacles and the movers."""
-    return s_clear <= 0.0 or (
-        _static_ok(x, y, s_clear, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes, st_circles, parity)
-        and _movers_ok(x, y, s_clear, e, n_check, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs))
-
-
-@njit
-def _place_movers(j, e, u, n_u, regions, cdf, st_segs, st_shape, st_nshapes, st_circles, grid, gx0, gy0, gh,
-                  margin, m_box, m_hw, m_hh, m_R, m_height, m_rad, m_off, m_clear, m_avoid, s_clear,
-                  fix_s, fix_g, fixed_start, fixed_goal, mover_pose, segs, seg_h, circles, circ_h, parity):
-    """Place env e's movers from ``u[0:]``: ``(status, p after the numbers used)``. A mover keeps
-    ``m_R + s_clear`` m from a fixed start or goal (decided before its yaw is drawn)."""
+def _place_movers(j, env, u, n_u, world, ends, obstacles, mover_pose, parity):
+    """Place env's movers (env = envs[j]) from ``u[0:]`` into mover_pose[env] and its
+    ``obstacles`` (a box's outline as Obstacle.polygon() gives it): ``(status, p)``. A mover keeps
+    cover_radius + world.clearance from a fixed start or goal (decided before its yaw is drawn)."""
+    regions = world.regions
+    cdf = world.cdf
+    static = world.static
+    grid = world.grid
+    is_box = world.movers.is_box
+    cover_radius = world.movers.cover_radius
+    first = world.movers.first
+    placement = world.placement
+    static_clearance = placement.static_clearance
+    spacing = placement.spacing
+    any_fixed = ends.fixed_start or ends.fixed_goal
+    segments = obstacles.segments
     p = 0
-    for i in range(m_box.shape[0]):
+    for i in range(is_box.shape[0]):
         got = False
         for _ in range(MOVER_TRIES):
             x, y, p = _region_point(u, p, n_u, regions, cdf)
             if p < 0:
                 return NEED_MORE, p
-            if not _static_ok(x, y, m_clear[i], grid, gx0, gy0, gh, margin,
-                              st_segs, st_shape, st_nshapes, st_circles, parity):
+            if not _static_ok(x, y, static_clearance[i], static, grid, parity):
                 continue
             ok = True
             for q in range(i):
-                if math.hypot(x - mover_pose[e, q, 0], y - mover_pose[e, q, 1]) < m_avoid[i]:
+                if math.hypot(x - mover_pose[env, q, 0], y - mover_pose[env, q, 1]) < spacing[i]:
                     ok = False
                     break
-            if ok and (fix_s or fix_g) and _near_fixed(x, y, m_R[i] + s_clear, fix_s, fix_g, fixed_start,
-                                                       fixed_goal, j):
+            if ok and any_fixed and _near_fixed(x, y, cover_radius[i] + world.clearance, ends, j):
                 ok = False
             if ok:
                 got = True
@@ -603,166 +724,137 @@ def _place_movers(j, e, u, n_u, regions, cdf, st_segs, st_shape, st_nshapes, st_
             return NEED_MORE, p
         yaw = -PI + TWO_PI * u[p]
         p += 1
-        mover_pose[e, i, 0] = x
-        mover_pose[e, i, 1] = y
-        mover_pose[e, i, 2] = yaw
-        o = m_off[i]
-        if m_box[i]:  # the outline of Obstacle.polygon() for a box, same arithmetic
+        mover_pose[env, i, 0] = x
+        mover_pose[env, i, 1] = y
+        mover_pose[env, i, 2] = yaw
+        k = first[i]
+        if is_box[i]:  # the outline of Obstacle.polygon() for a box, same arithmetic
             c = math.cos(yaw)
             s = math.sin(yaw)
-            hw = m_hw[i]
-            hh = m_hh[i]
-            cxs = (x + c * -hw - s * -hh, x + c * hw - s * -hh, x + c * hw - s * hh, x + c * -hw - s * hh)
-            cys = (y + s * -hw + c * -hh, y + s * hw + c * -hh, y + s * hw + c * hh, y + s * -hw + c * hh)
+            hx = placement.half_x[i]
+            hy = placement.half_y[i]
+            xs = (x + c * -hx - s * -hy, x + c * hx - s * -hy, x + c * hx - s * hy, x + c * -hx - s * hy)
+            ys = (y + s * -hx + c * -hy, y + s * hx + c * -hy, y + s * hx + c * hy, y + s * -hx + c * hy)
             for q in range(4):
-                segs[e, o + q, 0] = cxs[q]
-                segs[e, o + q, 1] = cys[q]
-                segs[e, o + q, 2] = cxs[(q + 1) % 4]
-                segs[e, o + q, 3] = cys[(q + 1) % 4]
-                seg_h[e, o + q] = m_height[i]
+                segments[env, k + q, 0] = xs[q]
+                segments[env, k + q, 1] = ys[q]
+                segments[env, k + q, 2] = xs[(q + 1) % 4]
+                segments[env, k + q, 3] = ys[(q + 1) % 4]
+                obstacles.segment_height[env, k + q] = placement.height[i]
         else:
-            circles[e, o, 0] = x
-            circles[e, o, 1] = y
-            circles[e, o, 2] = m_rad[i]
-            circ_h[e, o] = m_height[i]
+            obstacles.circles[env, k, 0] = x
+            obstacles.circles[env, k, 1] = y
+            obstacles.circles[env, k, 2] = cover_radius[i]
+            obstacles.circle_height[env, k] = placement.height[i]
     return OK, p
 
 
 @njit
-def _point_around(ax, ay, u, p, n_u, regions, dmin, dmax, s_clear, e, n_check, grid, gx0, gy0, gh, margin,
-                  st_segs, st_shape, st_nshapes, st_circles, parity, mover_pose, m_box, m_R, m_rin, m_rad, m_off,
-                  segs):
-    """One candidate point ``dmin``-``dmax`` m from (ax, ay), at a distance and bearing uniform from
-    ``u[p], u[p + 1]``: ``(accepted, x, y, p after the numbers used)``, accepted when it lies in
-    the regions, at that distance and with clearance; ``p = -1`` when the uniforms ran out."""
-    if p + 2 > n_u:
-        return False, 0.0, 0.0, -1
-    r = dmin + (dmax - dmin) * u[p]
-    a = -PI + TWO_PI * u[p + 1]
-    p += 2
-    qx = ax + r * math.cos(a)
-    qy = ay + r * math.sin(a)
-    if not _in_regions(qx, qy, regions):
-        return False, qx, qy, p
-    dist = math.hypot(qx - ax, qy - ay)
-    if dist < dmin or dist > dmax:
-        return False, qx, qy, p
-    ok = _free_ok(qx, qy, s_clear, e, n_check, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes,
-                  st_circles, parity, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs)
-    return ok, qx, qy, p
-
-
-@njit
-def _sample_pair(j, e, u, p, n_u, n_check, regions, cdf, st_segs, st_shape, st_nshapes, st_circles, grid, gx0,
-                 gy0, gh, margin, m_box, m_R, m_rin, m_rad, m_off, s_clear, dmin, dmax, mover_pose, segs,
-                 start_out, goal_out, parity):
-    """A start pose and a goal ``dmin``-``dmax`` m from it, from ``u[p:]``: the status."""
+def _sample_pair(j, env, u, p, n_u, n_check, world, ends, mover_pose, segments, out, parity):
+    """A start pose and a goal d_min-d_max m from it, from ``u[p:]``, into out.start[j],
+    out.goal[j]: the status."""
+    regions = world.regions
+    cdf = world.cdf
+    clear = world.clearance
+    static = world.static
+    grid = world.grid
+    movers = world.movers
+    d_min = ends.d_min
+    d_max = ends.d_max
     for _ in range(SG_ROUNDS):
         found = False
         for _ in range(START_TRIES):
             sx, sy, p = _region_point(u, p, n_u, regions, cdf)
             if p < 0:
                 return NEED_MORE
-            if _free_ok(sx, sy, s_clear, e, n_check, grid, gx0, gy0, gh, margin, st_segs, st_shape, st_nshapes,
-                        st_circles, parity, mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs):
+            if _free_ok(sx, sy, clear, env, n_check, static, grid, movers, mover_pose, segments, parity):
                 found = True
                 break
         if not found:
             return START_GOAL_FAILED
         for _ in range(GOAL_TRIES):
-            ok, gx, gy, p = _point_around(sx, sy, u, p, n_u, regions, dmin, dmax, s_clear, e, n_check, grid, gx0,
-                                          gy0, gh, margin, st_segs, st_shape, st_nshapes, st_circles, parity,
-                                          mover_pose, m_box, m_R, m_rin, m_rad, m_off, segs)
+            ok, gx, gy, p = _point_around(sx, sy, u, p, n_u, regions, d_min, d_max)
             if p < 0:
                 return NEED_MORE
-            if ok:
+            if ok and _free_ok(gx, gy, clear, env, n_check, static, grid, movers, mover_pose, segments, parity):
                 if p + 1 > n_u:
                     return NEED_MORE
-                start_out[j, 0] = sx
-                start_out[j, 1] = sy
-                start_out[j, 2] = -PI + TWO_PI * u[p]
-                goal_out[j, 0] = gx
-                goal_out[j, 1] = gy
+                out.start[j, 0] = sx
+                out.start[j, 1] = sy
+                out.start[j, 2] = -PI + TWO_PI * u[p]
+                out.goal[j, 0] = gx
+                out.goal[j, 1] = gy
                 return OK
     return START_GOAL_FAILED
 
 
 @njit
-def _sample_free_end(j, e, u, p, n_u, n_check, start_free, ax, ay, regions, st_segs, st_shape, st_nshapes,
-                     st_circles, grid, gx0, gy0, gh, margin, m_box, m_R, m_rin, m_rad, m_off, s_clear, dmin, dmax,
-                     mover_pose, segs, start_out, goal_out, parity):
-    """The free end for the fixed one at (ax, ay), from ``u[p:]``: a point ``dmin``-``dmax`` m from
-    it (uniform distance and bearing) in the regions with clearance; a start (``start_free``, into
-    start_out[j], with a uniform yaw) or a goal (into goal_out[j]). Returns the status."""
+def _sample_free_end(j, env, u, p, n_u, n_check, start_free, ax, ay, world, ends, mover_pose, segments, out,
+                     parity):
+    """The free end for the fixed one at (ax, ay), from ``u[p:]``: a point d_min-d_max m from it
+    (uniform distance and bearing) in the regions with clearance; a start (``start_free``, into
+    out.start[j], with a uniform yaw) or a goal (into out.goal[j]). Returns the status."""
+    regions = world.regions
+    clear = world.clearance
+    static = world.static
+    grid = world.grid
+    movers = world.movers
+    d_min = ends.d_min
+    d_max = ends.d_max
     for _ in range(SG_ROUNDS * GOAL_TRIES):
-        ok, qx, qy, p = _point_around(ax, ay, u, p, n_u, regions, dmin, dmax, s_clear, e, n_check, grid, gx0, gy0,
-                                      gh, margin, st_segs, st_shape, st_nshapes, st_circles, parity, mover_pose,
-                                      m_box, m_R, m_rin, m_rad, m_off, segs)
+        ok, qx, qy, p = _point_around(ax, ay, u, p, n_u, regions, d_min, d_max)
         if p < 0:
             return NEED_MORE
-        if not ok:
+        if not (ok and _free_ok(qx, qy, clear, env, n_check, static, grid, movers, mover_pose, segments, parity)):
             continue
         if start_free:
             if p + 1 > n_u:
                 return NEED_MORE
-            start_out[j, 0] = qx
-            start_out[j, 1] = qy
-            start_out[j, 2] = -PI + TWO_PI * u[p]
+            out.start[j, 0] = qx
+            out.start[j, 1] = qy
+            out.start[j, 2] = -PI + TWO_PI * u[p]
         else:
-            goal_out[j, 0] = qx
-            goal_out[j, 1] = qy
+            out.goal[j, 0] = qx
+            out.goal[j, 1] = qy
         return OK
     return START_GOAL_FAILED
 
 
 @njit
-def _env_spawn(j, e, u, n_u, place_movers, sample_sg, regions, cdf,
-               st_segs, st_shape, st_nshapes, st_circles, grid, gx0, gy0, gh, margin,
-               m_box, m_hw, m_hh, m_R, m_rin, m_rad, m_height, m_off, m_clear, m_avoid,
-               s_clear, dmin, dmax, placed, fix_s, fix_g, fixed_start, fixed_goal,
-               mover_pose, segs, seg_h, circles, circ_h, start_out, goal_out, parity):
+def _env_spawn(j, env, u, n_u, place_movers, sample_ends, placed, world, ends, obstacles, mover_pose, out, parity):
+    """:func:`spawn` of one env (env = envs[j]) from its uniforms ``u[:n_u]``: the status."""
     p = 0
     if place_movers:
-        st, p = _place_movers(j, e, u, n_u, regions, cdf, st_segs, st_shape, st_nshapes, st_circles, grid, gx0,
-                              gy0, gh, margin, m_box, m_hw, m_hh, m_R, m_height, m_rad, m_off, m_clear, m_avoid,
-                              s_clear, fix_s, fix_g, fixed_start, fixed_goal, mover_pose, segs, seg_h, circles,
-                              circ_h, parity)
-        if st != OK:
-            return st
-    if not sample_sg:
+        status, p = _place_movers(j, env, u, n_u, world, ends, obstacles, mover_pose, parity)
+        if status != OK:
+            return status
+    if not sample_ends:
         return OK
-    n_check = m_box.shape[0] if placed else 0  # movers never placed are not there
-    if fix_s or fix_g:  # one end fixed (both fixed: nothing to sample)
-        ax = fixed_start[j, 0] if fix_s else fixed_goal[j, 0]
-        ay = fixed_start[j, 1] if fix_s else fixed_goal[j, 1]
-        return _sample_free_end(j, e, u, p, n_u, n_check, not fix_s, ax, ay, regions, st_segs, st_shape,
-                                st_nshapes, st_circles, grid, gx0, gy0, gh, margin, m_box, m_R, m_rin, m_rad, m_off,
-                                s_clear, dmin, dmax, mover_pose, segs, start_out, goal_out, parity)
-    return _sample_pair(j, e, u, p, n_u, n_check, regions, cdf, st_segs, st_shape, st_nshapes, st_circles, grid,
-                        gx0, gy0, gh, margin, m_box, m_R, m_rin, m_rad, m_off, s_clear, dmin, dmax, mover_pose, segs,
-                        start_out, goal_out, parity)
+    n_check = world.movers.is_box.shape[0] if placed else 0  # movers never placed are not there
+    segments = obstacles.segments
+    if ends.fixed_start or ends.fixed_goal:  # one end fixed (both fixed: nothing to sample)
+        ax = ends.start[j, 0] if ends.fixed_start else ends.goal[j, 0]
+        ay = ends.start[j, 1] if ends.fixed_start else ends.goal[j, 1]
+        return _sample_free_end(j, env, u, p, n_u, n_check, not ends.fixed_start, ax, ay, world, ends, mover_pose,
+                                segments, out, parity)
+    return _sample_pair(j, env, u, p, n_u, n_check, world, ends, mover_pose, segments, out, parity)
 
 
-@njit
-def spawn(idx, U, n_u, place_movers, sample_sg, regions, cdf,
-          st_segs, st_shape, st_nshapes, st_circles, grid, gx0, gy0, gh, margin,
-          m_box, m_hw, m_hh, m_R, m_rin, m_rad, m_height, m_off, m_clear, m_avoid,
-          s_clear, dmin, dmax, placed, fix_s, fix_g, fixed_start, fixed_goal,
-          mover_pose, segs, seg_h, circles, circ_h, start_out, goal_out, status):
-    """Reset env idx[j] from its uniforms U[j, :n_u[j]]: movers (when ``place_movers``) and a
-    start pose / goal (when ``sample_sg``) into start_out[j], goal_out[j]; status[j] is OK,
-    NEED_MORE (the uniforms ran out: retry with more), MOVER_FAILED or START_GOAL_FAILED.
+@njit_inline
+def spawn(envs, uniforms, n_uniforms, place_movers, sample_ends, placed, world, ends, obstacles, mover_pose, out):
+    """Reset env envs[j] (K,) from its uniforms uniforms[j, :n_uniforms[j]] (K, U) in [0, 1).
 
-    ``fix_s`` / ``fix_g``: the start / goal of every env is fixed at fixed_start[j] /
-    fixed_goal[j] (x, y): movers keep clear of it, and with one end fixed only the other is
-    sampled, ``dmin``-``dmax`` m from it (its row of start_out / goal_out is then not written)."""
-    parity = np.zeros(max(st_nshapes, 1), dtype=np.int64)
-    for j in range(idx.shape[0]):
-        status[j] = _env_spawn(j, idx[j], U[j], n_u[j], place_movers, sample_sg, regions, cdf,
-                               st_segs, st_shape, st_nshapes, st_circles, grid, gx0, gy0, gh, margin,
-                               m_box, m_hw, m_hh, m_R, m_rin, m_rad, m_height, m_off, m_clear, m_avoid,
-                               s_clear, dmin, dmax, placed[j], fix_s, fix_g, fixed_start, fixed_goal,
-                               mover_pose, segs, seg_h, circles, circ_h, start_out, goal_out, parity)
+    With ``place_movers`` its movers are placed (:class:`SpawnWorld` movers and placement):
+    mover_pose[env] (N, M, 3) [x, y, yaw] and their outlines and circles in ``obstacles``
+    (:class:`Obstacles`). With ``sample_ends`` a start pose and goal (:class:`StartGoal`: one end
+    fixed, only the other) are drawn into :class:`Spawned` out.start[j], out.goal[j]. ``placed``
+    (K,) bool: whether the env's movers are there (placed now or before) for the start/goal
+    clearance. out.status[j] is OK, NEED_MORE (the uniforms ran out: retry with more),
+    MOVER_FAILED or START_GOAL_FAILED."""
+    parity = np.zeros(max(world.static.n_outlines, 1), dtype=np.int64)
+    for j in range(envs.shape[0]):
+        out.status[j] = _env_spawn(j, envs[j], uniforms[j], n_uniforms[j], place_movers, sample_ends, placed[j],
+                                   world, ends, obstacles, mover_pose, out, parity)
 
 
 # ------------------------------------------------------------------------------ entry points
@@ -770,9 +862,14 @@ def spawn(idx, U, n_u, place_movers, sample_sg, regions, cdf,
 # about 0.7 us more (it reads the class and field names each time), and a tuple built in Python
 # costs some 0.4 us; a single-env step takes about 17 us in all. So BatchSim calls the kernels
 # through entries, which take the named tuples' fields as positional arguments (in the
-# tuples' order) and build the tuples inside, where that costs nothing. sense_step is called
-# from its entry, which costs about 0.4 us a step, as compiling it in would cost about 1.5 s
-# more (Numba's inliner).
+# tuples' order: tests check the names) and build the tuples inside, where that costs nothing.
+# spawn is compiled into its entry (njit_inline); sense_step is called from its entry, which
+# costs about 0.4 us a step, as compiling it in would cost about 1.5 s more (Numba's inliner).
+
+def flat_fields(t) -> tuple:
+    """The fields of a named tuple in order, those of a nested one spliced in (``*flat_fields(world)``)."""
+    return tuple(x for f in t for x in (flat_fields(f) if isinstance(f, tuple) else (f,)))
+
 
 @njit
 def sense_step_entry(envs, move, commands, max_steps,
@@ -786,3 +883,26 @@ def sense_step_entry(envs, move, commands, max_steps,
                Obstacles(segments, segment_height, outline, orientation, n_outlines, circles, circle_height),
                Lidar(mount_height, slopes, beam_cos, beam_sin, noise_std, noise_table),
                StepOutputs(scan, obs, l_min, at_goal, collision, truncated))
+
+
+@njit
+def spawn_entry(envs, uniforms, n_uniforms, place_movers, sample_ends, placed,
+                regions, cdf, clearance,
+                static_segments, static_outline, static_n_outlines, static_circles,
+                grid_values, grid_x0, grid_y0, grid_cell, grid_margin,
+                is_box, cover_radius, in_radius, first,
+                half_x, half_y, height, static_clearance, spacing,
+                fixed_start, fixed_goal, start, goal, d_min, d_max,
+                segments, segment_height, outline, orientation, n_outlines, circles, circle_height,
+                mover_pose, spawned_start, spawned_goal, status):
+    """:func:`spawn` (envs, uniforms, n_uniforms, place_movers, sample_ends, placed,
+    ``*flat_fields(world), *ends, *obstacles, mover_pose, *out``)."""
+    world = SpawnWorld(regions, cdf, clearance,
+                       StaticMap(static_segments, static_outline, static_n_outlines, static_circles),
+                       ClearanceGrid(grid_values, grid_x0, grid_y0, grid_cell, grid_margin),
+                       MoverBounds(is_box, cover_radius, in_radius, first),
+                       MoverPlacement(half_x, half_y, height, static_clearance, spacing))
+    spawn(envs, uniforms, n_uniforms, place_movers, sample_ends, placed, world,
+          StartGoal(fixed_start, fixed_goal, start, goal, d_min, d_max),
+          Obstacles(segments, segment_height, outline, orientation, n_outlines, circles, circle_height),
+          mover_pose, Spawned(spawned_start, spawned_goal, status))

@@ -128,8 +128,8 @@ def spawn_grid(world: World, static: Primitives) -> SpawnGrid:
     h = max(GRID_CELL, math.sqrt(max(w * hgt, 1e-12) / _GRID_MAX_CELLS))
     nx, ny = max(1, int(math.ceil(w / h))), max(1, int(math.ceil(hgt / h)))
     if kernels.numba is not None:
-        grid = kernels.static_clearance_grid(static.segs, static.shape, static.n_shapes, static.circles,
-                                             x0, y0, nx, ny, h)
+        static_map = kernels.StaticMap(static.segs, static.shape, static.n_shapes, static.circles)
+        grid = kernels.static_clearance_grid(static_map, x0, y0, nx, ny, h)
     else:  # pragma: no cover
         xs, ys = x0 + (np.arange(nx) + 0.5) * h, y0 + (np.arange(ny) + 0.5) * h
         pts = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)

@@ -235,7 +235,7 @@ def test_movers_keep_clear_of_a_fixed_start_and_goal():
     both fixed and with one (the sampled end then has the clearance from the movers too)."""
     n = 64
     sim = BatchSim("training_arena", n)
-    radius = sim._mv["m_R"]
+    radius = sim._mover_bounds.cover_radius
     s, g = np.array([[6.0, 8.0, 0.0]] * n), np.array([[4.2, 4.6]] * n)
     for kw in ({"start": s, "goal": g}, {"start": s}, {"goal": g}):
         for rep in range(3):
@@ -251,7 +251,7 @@ def test_movers_keep_clear_of_a_fixed_start_and_goal():
     sim.reset(seeds=range(n))
     for end in (w.start[:2], w.goal):
         d = np.hypot(*(sim.mover_pose[:, :, :2] - np.asarray(end)).transpose(2, 0, 1))
-        assert (d >= sim._mv["m_R"][None, :] + 0.5).all()
+        assert (d >= sim._mover_bounds.cover_radius[None, :] + 0.5).all()
 
 
 def test_outline_orientation():
@@ -285,7 +285,8 @@ def test_reset_that_needs_more_uniforms(monkeypatch):
 
 
 def test_python_fallback_matches_compiled():
-    """Without Numba the kernels run as plain Python: same results."""
+    """Without Numba the kernels run as plain Python: same results (compiled: the entries BatchSim
+    calls, with the named tuples' fields)."""
     if kernels.numba is None:
         pytest.skip("numba not installed")
     w = parse_world(MIXED)
@@ -295,16 +296,21 @@ def test_python_fallback_matches_compiled():
     idx = np.arange(2)
     u = np.random.default_rng(3).random((2, 400))
     outs = []
-    for sim, f in ((a, kernels.spawn), (b, kernels.spawn.py_func)):
-        start, goal, status = np.zeros((2, 3)), np.zeros((2, 2)), np.zeros(2, dtype=np.int64)
-        f(idx, u, np.array([400, 400]), True, True, *sim._spawn_args, 1.0, 4.0, np.ones(2, dtype=bool),
-          False, False, np.zeros((2, 2)), np.zeros((2, 2)), sim.mover_pose, sim.segs, sim.seg_h, sim.circles,
-          sim.circ_h, start, goal, status)
-        outs.append((start, goal, status, sim.mover_pose.copy(), sim.segs.copy()))
+    for sim, compiled in ((a, True), (b, False)):
+        obstacles = kernels.Obstacles(sim.segs, sim.seg_h, sim.shape, sim._orient, sim._n_shapes, sim.circles,
+                                      sim.circ_h)
+        ends = kernels.StartGoal(False, False, np.zeros((2, 2)), np.zeros((2, 2)), 1.0, 4.0)
+        out = kernels.Spawned(np.zeros((2, 3)), np.zeros((2, 2)), np.zeros(2, dtype=np.int64))
+        lead = (idx, u, np.array([400, 400]), True, True, np.ones(2, dtype=bool))
+        if compiled:
+            kernels.spawn_entry(*lead, *kernels.flat_fields(sim._spawn_world), *ends, *obstacles, sim.mover_pose, *out)
+        else:
+            kernels.spawn.py_func(*lead, sim._spawn_world, ends, obstacles, sim.mover_pose, out)
+        outs.append((*out, sim.mover_pose.copy(), sim.segs.copy()))
     for x, y in zip(*outs):
         assert np.array_equal(x, y)
     vw = np.array([[0.5, 0.3], [1.0, -0.4]])
-    for sim, compiled in ((a, True), (b, False)):  # compiled: the entry BatchSim calls, with the tuples' fields
+    for sim, compiled in ((a, True), (b, False)):
         tuples = (kernels.Robots(sim.pose, sim.goal, sim.last_cmd, sim.steps, sim._keys, sim._counters),
                   kernels.Obstacles(sim.segs, sim.seg_h, sim.shape, sim._orient, sim._n_shapes, sim.circles,
                                     sim.circ_h),
@@ -320,8 +326,8 @@ def test_python_fallback_matches_compiled():
 
 
 def test_entries_take_the_named_tuples_fields_in_order():
-    """sense_step_entry: after its leading arguments, one parameter per field of the kernel's
-    named tuples (nested ones flattened), named after it (a prefix allowed)."""
+    """sense_step_entry and spawn_entry: after their leading arguments, one parameter per field of
+    the kernel's named tuples (nested ones flattened), named after it (a prefix allowed)."""
     import inspect
     import typing
 
@@ -337,6 +343,11 @@ def test_entries_take_the_named_tuples_fields_in_order():
             params, want)
 
     check(kernels.sense_step_entry, 4, [kernels.Robots, kernels.Obstacles, kernels.Lidar, kernels.StepOutputs])
+    check(kernels.spawn_entry, 6, [kernels.SpawnWorld, kernels.StartGoal, kernels.Obstacles, "mover_pose",
+                                   kernels.Spawned])
+    sim = BatchSim("training_arena", 1)
+    sim.reset(seeds=[0])
+    assert len(kernels.flat_fields(sim._spawn_world)) == len(fields(kernels.SpawnWorld))
 
 
 def test_env_commands_and_reward_fast_paths():
