@@ -1,4 +1,5 @@
-"""Hand-written controllers used as baselines: a go-to-goal driver with no obstacle avoidance."""
+"""Hand-written controllers used as baselines: a go-to-goal driver with no obstacle avoidance, and pure
+pursuit path tracking (Coulter 1992) for following a global plan."""
 
 from __future__ import annotations
 
@@ -15,3 +16,29 @@ def go_to_goal(obs: np.ndarray, k_w: float = 1.5, v_max: float = 0.8) -> np.ndar
     w = np.clip(k_w * theta, -1.0, 1.0)
     v = v_max * np.clip(1.0 - 2.0 * np.abs(theta) / np.pi, 0.0, 1.0)
     return np.stack([2.0 * v - 1.0, w], axis=1)
+
+
+def pure_pursuit(pose: np.ndarray, target: np.ndarray, v: float = 0.5, w_max: float = 1.0) -> np.ndarray:
+    """Pure pursuit path tracking (R. C. Coulter, *Implementation of the Pure Pursuit Path Tracking
+    Algorithm*, CMU-RI-TR-92-01, 1992): poses (N, 3) and their goal points on the path (N, 2),
+    e.g. a :class:`~expertnav.core.routing.RouteFollower`'s waypoint at a lookahead of about 1 m
+    -> commands (v, w) (N, 2) in m/s, rad/s (not actor space).
+
+    The arc through the robot, tangent to its heading, that meets the goal point has curvature
+    gamma = 2 y / l^2 (y: the point's lateral offset in the robot frame, l: its distance); the
+    robot drives it at ``v``, slowed to w_max / |gamma| where the turn rate would exceed
+    ``w_max``, and turns on the spot toward a point behind it (x < 0: no arc of positive speed
+    meets it). It never looks at the lidar.
+    """
+    pose = np.asarray(pose, dtype=np.float64).reshape(-1, 3)
+    d = np.asarray(target, dtype=np.float64).reshape(-1, 2) - pose[:, :2]
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    x, y = c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]
+    l2 = np.maximum(x * x + y * y, 1e-12)
+    gamma = 2.0 * y / l2
+    speed = np.minimum(v, w_max / np.maximum(np.abs(gamma), 1e-12))
+    w = np.clip(speed * gamma, -w_max, w_max)
+    behind = x < 0
+    speed = np.where(behind, 0.0, speed)
+    w = np.where(behind, np.where(y >= 0, w_max, -w_max), w)
+    return np.stack([speed, w], axis=1)
