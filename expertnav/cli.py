@@ -140,7 +140,32 @@ def _train(a):
 def _evaluate(a):
     from expertnav.experiments.evaluate import evaluate_run
 
-    evaluate_run(a.run_dir, demos=a.demos, world=a.world, episodes=a.episodes, coefficients=a.coefficients)
+    evaluate_run(a.run_dir, demos=a.demos, world=a.world, episodes=a.episodes, coefficients=a.coefficients,
+                 routes=a.routes, routes_world=a.routes_world)
+
+
+def _route(a):
+    from expertnav.experiments.routes import format_route, run_route
+
+    print(format_route(run_route(a.run, a.world, a.start, a.goal, controller=a.controller, out=a.out, seed=a.seed)))
+
+
+def _routes_eval(a):
+    from expertnav.experiments.routes import evaluate_routes, load_route_policy, sim_settings
+
+    policy, sim = load_route_policy(a.run) if a.run else (None, None)
+    if len(a.distance) != 2 or not 0 <= a.distance[0] <= a.distance[1]:
+        raise ValueError(f"--distance: expected MIN,MAX with 0 <= MIN <= MAX, got {a.distance}")
+    evaluate_routes(policy, a.world, n=a.routes, seed=a.seed, distance=a.distance, sim_config=sim_settings(sim),
+                    out_dir=a.out)
+    print(f"{a.out}/routes.json")
+
+
+def _clean(a):
+    from expertnav.experiments.cleaning import clean_command
+
+    clean_command(a.run, a.world, width=a.width, out=a.out, controller=a.controller, start=a.start,
+                  progress=not a.no_progress)
 
 
 def _figures(a):
@@ -177,6 +202,12 @@ def _ros_run(a):
 
 
 # ----------------------------------------------------------------------------- parser
+def _policy_args(s) -> None:
+    s.add_argument("--run", default=None, metavar="RUN",
+                   help="the policy: a run folder, a .pt checkpoint or an .onnx file")
+    s.add_argument("--world", default="expert_hall", help="a bundled name or a world file")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="expertnav", description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -283,7 +314,45 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--coefficients", default=None, metavar="FILE",
                    help="coefficients.yaml for r_ep (default: the checkpoint's, else the paper's Table 3); "
                         "give every method of a comparison the same one")
+    s.add_argument("--routes", type=_positive_int, default=None, metavar="K",
+                   help="also K long routes (6-30 m) by the policy with the planner, the bare policy and pure "
+                        "pursuit: eval/routes.json, eval/routes.png")
+    s.add_argument("--routes-world", default="expert_hall", metavar="W", help="the world of --routes")
     s.set_defaults(fn=_evaluate)
+
+    s = sub.add_parser("route", help="one route by a policy following a global plan; prints the result, draws it")
+    _policy_args(s)
+    s.add_argument("--start", type=_floats, required=True, metavar="X,Y,YAW")
+    s.add_argument("--goal", type=_floats, required=True, metavar="X,Y")
+    s.add_argument("--controller", default="policy", choices=["policy", "bare", "pure-pursuit"],
+                   help="policy: the policy given waypoints along the plan; bare: the final goal only; "
+                        "pure-pursuit: the plan tracked by pure pursuit (no --run)")
+    s.add_argument("--out", default=None, metavar="PNG", help="draw the plan and the drive over the map")
+    s.add_argument("--seed", type=int, default=0, help="the simulator's seed (movers, lidar noise)")
+    s.set_defaults(fn=_route)
+
+    s = sub.add_parser("routes-eval", help="long routes (6-30 m) by a policy with the planner, the bare policy "
+                                           "and pure pursuit; writes OUT/routes.json and routes.png")
+    s.add_argument("run", nargs="?", default=None,
+                   help="a run folder, a .pt or an .onnx file (none: pure pursuit only)")
+    s.add_argument("--world", default="expert_hall")
+    s.add_argument("--routes", type=_positive_int, default=50, metavar="K")
+    s.add_argument("--distance", type=_floats, default=(6.0, 30.0), metavar="MIN,MAX",
+                   help="straight-line start-goal distance, m (default 6,30)")
+    s.add_argument("--seed", type=int, default=20221011, help="seed of the routes")
+    s.add_argument("--out", required=True, metavar="DIR")
+    s.set_defaults(fn=_routes_eval)
+
+    s = sub.add_parser("clean", help="clean a world: coverage path driven by the policy; "
+                                     "writes OUT/coverage.json and coverage.png")
+    _policy_args(s)
+    s.add_argument("--width", type=_positive_float, default=0.5, help="cleaning width across the heading, m")
+    s.add_argument("--out", required=True, metavar="DIR")
+    s.add_argument("--controller", default="policy", choices=["policy", "pure-pursuit"])
+    s.add_argument("--start", type=_floats, default=None, metavar="X,Y,YAW",
+                   help="default: the world's start, else near its spawn region's lower-left corner")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(fn=_clean)
 
     s = sub.add_parser("figures", help="Figures 6-7 (Q curves) and learning curves of hand-trained runs")
     s.add_argument("runs", nargs="+", metavar="RUN", help="a run folder (or its metrics.jsonl); LABEL=RUN: "

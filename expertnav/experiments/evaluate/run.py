@@ -8,8 +8,8 @@ from typing import Any, Mapping, Optional, Union
 
 import numpy as np
 
-from expertnav.experiments.evaluate.common import (GENERALIZATION_SEED, _load_demos, _torch_threads, _write_json, as_policy,
-                                       expert_positions, load_policy, resolve_coefficients)
+from expertnav.experiments.evaluate.common import (GENERALIZATION_SEED, _load_demos, _sim_config, _torch_threads, _write_json,
+                                       as_policy, expert_positions, load_policy, resolve_coefficients)
 from expertnav.experiments.evaluate.plots import plot_fig4, plot_fig5
 from expertnav.experiments.evaluate.rollouts import check_replayable, skipped_phrase
 from expertnav.experiments.evaluate.scenarios import default_generalization_world, evaluate_scenarios, generalization
@@ -21,7 +21,7 @@ from expertnav.core.worlds import World, load_world
 Coefficients = Union[None, str, os.PathLike, Mapping[str, float]]
 #: what an evaluation writes: its folder holds these and nothing else (it is replaced as a whole)
 EVAL_FILES = ("table4.json", "table5.json", "scenarios.json", "generalization.json", "summary.json",
-              "trajectories.npz", "fig4_trajectories.png", "fig5_scenarios.png")
+              "trajectories.npz", "fig4_trajectories.png", "fig5_scenarios.png", "routes.json", "routes.png")
 
 
 def _fmt(x, spec: str = ".2f") -> str:
@@ -68,6 +68,11 @@ def format_summary(summary: Mapping) -> str:
     lines.append(f"generalization in {g['world']} ({g['episodes']} pairs): success {g['success']:.0%}, "
                  f"collision {g['collision']:.0%}, timeout {g['timeout']:.0%}, "
                  f"mean path {g['mean_path_length']:.2f} m")
+    r = summary.get("routes")
+    if r:
+        lines.append(f"long routes in {r['world']} ({r['routes']}): " + "; ".join(
+            f"{name} {c['success']:.0%} success, {c['collision']:.0%} collision"
+            for name, c in r.items() if isinstance(c, dict)))
     return "\n".join(lines)
 
 
@@ -99,7 +104,8 @@ def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str
                     sim_config=None, label: str = "policy", seed: int = GENERALIZATION_SEED,
                     scenarios: bool = True, figures: bool = True, verbose: bool = True,
                     threads: Optional[int] = 1, coefficients_source: Optional[str] = None,
-                    extra: Optional[Mapping] = None) -> dict:
+                    extra: Optional[Mapping] = None, routes: Optional[int] = None,
+                    routes_world: str = "expert_hall") -> dict:
     """Evaluate ``policy`` (obs (N, 24) -> actor-space actions (N, 2), or an Actor) against
     ``demos`` (a folder or a list of :class:`~expertnav.method.demos.schema.Demo`); write the files listed in
     :mod:`expertnav.experiments.evaluate` into ``out_dir`` and return the summary dict (``table4``, ``table5`` with
@@ -121,21 +127,24 @@ def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str
     coefficients, source = resolve_coefficients(coefficients, coefficients_source)
     with _torch_threads(threads):
         return _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, source, train_world,
-                                sim_config, label, seed, scenarios, figures, verbose, dict(extra or {}))
+                                sim_config, label, seed, scenarios, figures, verbose, dict(extra or {}),
+                                (routes, routes_world))
 
 
 def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, source, train_world, sim_config, label,
-                     seed, scenarios, figures, verbose, extra) -> dict:
+                     seed, scenarios, figures, verbose, extra, routes=(None, "expert_hall")) -> dict:
     fn = as_policy(policy)
     gen_world = world or default_generalization_world(train_world)
     _check_generalization(gen_world, episodes)  # before minutes of Tables 4-5 and any file
+    if routes[0]:
+        _check_generalization(routes[1], routes[0])
     demos = _load_demos(demos)
     check_replayable(demos)
     out = Path(out_dir)
     _check_out_dir(out)
     with atomic_dir(out) as work:
         summary = _evaluate_into(fn, demos, work, gen_world, episodes, coefficients, source, train_world,
-                                 sim_config, label, seed, scenarios, figures)
+                                 sim_config, label, seed, scenarios, figures, routes)
         summary = {"label": label, "out_dir": str(out), **summary, **extra,
                    "files": {k: str(out / Path(v).name) for k, v in summary["files"].items()}}
         summary["files"]["summary"] = str(out / "summary.json")
@@ -146,7 +155,7 @@ def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, sour
 
 
 def _evaluate_into(fn, demos, out: Path, gen_world, episodes, coefficients, source, train_world, sim_config, label,
-                   seed, scenarios, figures) -> dict:
+                   seed, scenarios, figures, routes=(None, "expert_hall")) -> dict:
     """Every file but summary.json into ``out``; the summary without label and out_dir."""
     files: dict[str, str] = {}
     t4 = table4(fn, demos)
@@ -173,8 +182,20 @@ def _evaluate_into(fn, demos, out: Path, gen_world, episodes, coefficients, sour
     if figures:
         files["fig4"] = str(plot_fig4(t5["episodes"], runs, demos, out / "fig4_trajectories.png", label=label))
         files["fig5"] = str(plot_fig5(scen, out / "fig5_scenarios.png", label=label))
-    return {"table4": t4, "table5": {k: v for k, v in t5.items() if k != "episodes"},
-            "scenarios": scen_public, "generalization": gen, "files": files}
+    summary = {"table4": t4, "table5": {k: v for k, v in t5.items() if k != "episodes"},
+               "scenarios": scen_public, "generalization": gen, "files": files}
+    if routes[0]:
+        from expertnav.experiments.routes import evaluate_routes
+
+        res = evaluate_routes(fn, routes[1], n=routes[0], sim_config=_sim_config(sim_config), out_dir=out,
+                              figure=figures, verbose=False)
+        files["routes"] = str(out / "routes.json")
+        if figures:
+            files["routes_png"] = str(out / "routes.png")
+        summary["routes"] = {"world": res["world"], "routes": res["routes"],
+                             **{name: {k: v for k, v in c.items() if k != "per_route"}
+                                for name, c in res["controllers"].items()}}
+    return summary
 
 
 def evaluate_run(run_dir: str | Path, demos, world: Optional[str] = None, episodes: int = 100,
