@@ -79,6 +79,13 @@ def test_main_job_quick(tmp_path, monkeypatch):
     run = tmp_path / "main" / "ours_w_buffer"
     assert json.loads((run / "done.json").read_text())["step"] >= 600
     assert (run / "eval" / "table4.json").exists() and (run / "eval" / "fig5_scenarios.png").exists()
+    # the report ends with long routes and the cleaning of expert_hall, beside pure pursuit
+    assert "## Long routes and cleaning (expert_hall)" in text and "pure pursuit" in text
+    routes = json.loads((tmp_path / "main" / "routes" / "routes.json").read_text())
+    assert routes["routes"] == 6 and set(routes["controllers"]) == {"policy+planner", "bare policy", "pure pursuit"}
+    for key in ("clean", "clean_pure_pursuit"):
+        c = json.loads((tmp_path / "main" / key / "coverage.json").read_text())
+        assert 0.0 < c["coverage"] <= 1.0 and c["time_s"] <= 150.0 and (tmp_path / "main" / key / "coverage.png").exists()
     with pytest.raises(ValueError, match="collected with .* use another --out"):  # not seed 0's work as seed 1's
         pl.main_job(out=tmp_path / "main", quick=True, seed=1)
 

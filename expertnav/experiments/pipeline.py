@@ -1,7 +1,8 @@
 """The main job (`make run`, `expertnav run`): the paper's pipeline on the bundled defaults.
 
 scripted demos in expert_hall -> fit the coefficients -> train "ours w/ buffer" in
-training_arena -> evaluate against the demonstrations and on scenarios/ -> OUT/report.md
+training_arena -> evaluate against the demonstrations and on scenarios/ -> long routes and the
+cleaning of expert_hall by the policy beside pure pursuit -> OUT/report.md
 """
 
 from __future__ import annotations
@@ -16,6 +17,40 @@ from expertnav.method.config import load_config
 from expertnav.experiments.reproduce import CONFIG_DIR, ensure_demos, run_one
 
 MAIN_CONFIG = CONFIG_DIR / "make_run.yaml"
+NAV_WORLD = "expert_hall"  #: the world of the main job's long routes and cleaning
+NAV_ROUTES = 50  #: long routes in the main job (6 with --quick)
+QUICK_CLEAN_STEPS = 1500  #: the --quick job's cleaning stops after this many steps (150 s)
+
+
+def routes_and_cleaning(out: Path, run: Path, quick: bool = False) -> dict:
+    """Long routes in expert_hall by the run's policy with the planner, the bare policy and pure
+    pursuit (``OUT/routes/``), and the cleaning of expert_hall by the policy and by pure pursuit
+    (``OUT/clean/``, ``OUT/clean_pure_pursuit/``: coverage.json and coverage.png each). Returns
+    what the report shows, with ``wall_s``."""
+    from expertnav.experiments.cleaning import clean, format_clean, plot_coverage, public
+    from expertnav.experiments.evaluate.common import _torch_threads, _write_json
+    from expertnav.experiments.routes import (evaluate_routes, load_route_policy, policy_controller,
+                                              pure_pursuit_controller, sim_settings, world_planner)
+
+    t0 = time.time()
+    policy, sim = load_route_policy(run)
+    sim_cfg = sim_settings(sim)
+    with _torch_threads(1):
+        routes = evaluate_routes(policy, NAV_WORLD, n=6 if quick else NAV_ROUTES, sim_config=sim_cfg,
+                                 out_dir=out / "routes")
+        world, planner = world_planner(NAV_WORLD)
+        cleaning = {}
+        for key, ctrl in (("clean", policy_controller(policy)), ("clean_pure_pursuit", pure_pursuit_controller())):
+            res = clean(ctrl, world, planner=planner, sim_config=sim_cfg, progress=True,
+                        max_steps=QUICK_CLEAN_STEPS if quick else None)
+            folder = out / key
+            folder.mkdir(parents=True, exist_ok=True)
+            png = plot_coverage(world, res, folder / "coverage.png")
+            pub = {**public(res), "files": {"coverage": str(folder / "coverage.json"), "map": str(png)}}
+            _write_json(pub, folder / "coverage.json")
+            print(f"expertnav run: {format_clean(pub)}")
+            cleaning[key] = pub
+    return {"routes": routes, "cleaning": cleaning, "wall_s": time.time() - t0}
 
 
 def main_job(out: str | Path = "runs/main", quick: bool = False, seed: int = 0) -> Path:
@@ -43,6 +78,7 @@ def main_job(out: str | Path = "runs/main", quick: bool = False, seed: int = 0) 
                          goal_distance=(1.5, 6.0), sim_config=cfg.env.sim)
     base.pop("end")
     (out / "go_to_goal.json").write_text(json.dumps(base, indent=2))
-    report = write_main_report(out, run, demos, base, wall=time.time() - t0)
+    nav = routes_and_cleaning(out, run, quick=quick)
+    report = write_main_report(out, run, demos, base, wall=time.time() - t0, nav=nav)
     print(f"expertnav run: done in {time.time() - t0:.0f} s; report: {report}")
     return report

@@ -195,8 +195,57 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
     return path
 
 
-def write_main_report(out: Path, run: Path, demos: Path, baseline: dict, wall: float) -> Path:
-    """OUT/report.md of the main job: the policy's goal-reaching rate beside go-to-goal, tables, plots."""
+def _pct(x: Optional[float]) -> str:
+    return "-" if x is None else f"{x:.0%}"
+
+
+def navigation_section(out: Path, nav: dict) -> list[str]:
+    """The main report's last section: long routes (the three controllers) and the cleaning of a
+    world by the policy beside pure pursuit, from :func:`expertnav.experiments.pipeline.routes_and_cleaning`."""
+    out = Path(out)
+    r = nav["routes"]
+    rows = []
+    for name, c in r["controllers"].items():
+        rows.append([f"**{name}**" if name == "policy+planner" else name, _pct(c["success"]), _pct(c["collision"]),
+                     _pct(c["timeout"]), _num(c["mean_time_s"], 1), _num(c["mean_driven_length"], 1),
+                     _num(c["mean_replans"])])
+    md = [f"## Long routes and cleaning ({r['world']})\n",
+          f"{r['routes']} routes, start and goal {r['distance'][0]:g}-{r['distance'][1]:g} m apart (mean plan "
+          f"{next(iter(r['controllers'].values()))['mean_planned_length']:.1f} m), drawn reachable by the planner. "
+          "*policy+planner*: the trained policy handed a waypoint 2.5 m ahead along the global plan (replanning "
+          "when it strays 1 m, when the lidar sees the plan blocked, or after 10 s without progress); *bare "
+          "policy*: the final goal only; *pure pursuit* (Coulter 1992): the same plan tracked at 0.5 m/s with a "
+          "0.6 m lookahead. A route ends at the goal, at the first collision or after three times the plan's "
+          "length at 0.5 m/s (docs/routes.md).\n",
+          _table(["controller", "success", "collision", "timeout", "mean time (s), successes",
+                  "mean driven (m), successes", "mean replans"], rows), ""]
+    if r.get("figure"):
+        md.append(f"![routes]({Path(r['figure']).relative_to(out)})\n")
+    rows = []
+    for key, c in nav["cleaning"].items():
+        stop = c.get("stopped")
+        rows.append([f"**{c['controller']}**" if key == "clean" else c["controller"], f"{c['coverage']:.1%}",
+                     str(c["collisions"]), f"{c['time_s']:.0f}", f"{c['path_length_m']:.0f}",
+                     f"{c['skipped_waypoints']} / {c['waypoints']}",
+                     "-" if not stop else f"({stop['x']:.1f}, {stop['y']:.1f}): {stop['reason']}"])
+    first = next(iter(nav["cleaning"].values()))
+    md += [f"Cleaning {first['world']} at a {first['width']:g} m width: edge passes along every wall and "
+           f"obstacle and boustrophedon lanes, {first['planned_length_m']:.0f} m planned, driven leg by leg "
+           f"(coverage: of the {first['floor_m2']:.0f} m² of reachable free floor; a collision is counted and "
+           "the robot backs off to its last safe pose).\n",
+           _table(["controller", "coverage", "collisions", "time (s)", "driven (m)", "skipped waypoints",
+                   "stopped"], rows), ""]
+    for key, c in nav["cleaning"].items():
+        png = Path(c["files"]["map"])
+        md.append(f"{c['controller']}: ![coverage]({png.relative_to(out)})\n")
+    md.append(f"Routes and cleaning took {nav['wall_s']:.0f} s of this run.\n")
+    return md
+
+
+def write_main_report(out: Path, run: Path, demos: Path, baseline: dict, wall: float,
+                      nav: Optional[dict] = None) -> Path:
+    """OUT/report.md of the main job: the policy's goal-reaching rate beside go-to-goal, tables, plots,
+    and (``nav``) long routes and cleaning."""
     from expertnav.experiments.figures import plot_learning_curves, plot_q_curves
 
     out, run = Path(out), Path(run)
@@ -245,6 +294,8 @@ def write_main_report(out: Path, run: Path, demos: Path, baseline: dict, wall: f
     for fig in ("fig4_trajectories.png", "fig5_scenarios.png"):
         if (run / "eval" / fig).exists():
             md.append(f"![{fig}]({(run / 'eval' / fig).relative_to(out)})\n")
+    if nav:
+        md += navigation_section(out, nav)
     path = out / "report.md"
     path.write_text("\n".join(md) + "\n")
     return path
