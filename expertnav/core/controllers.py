@@ -3,6 +3,8 @@ pursuit path tracking (Coulter 1992) for following a global plan."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -18,7 +20,8 @@ def go_to_goal(obs: np.ndarray, k_w: float = 1.5, v_max: float = 0.8) -> np.ndar
     return np.stack([2.0 * v - 1.0, w], axis=1)
 
 
-def pure_pursuit(pose: np.ndarray, target: np.ndarray, v: float = 0.5, w_max: float = 1.0) -> np.ndarray:
+def pure_pursuit(pose: np.ndarray, target: np.ndarray, v: float = 0.5, w_max: float = 1.0,
+                 spin_above: float = math.pi / 3) -> np.ndarray:
     """Pure pursuit path tracking (R. C. Coulter, *Implementation of the Pure Pursuit Path Tracking
     Algorithm*, CMU-RI-TR-92-01, 1992): poses (N, 3) and their goal points on the path (N, 2),
     e.g. a :class:`~expertnav.core.routing.RouteFollower`'s waypoint at a lookahead of about 1 m
@@ -27,8 +30,9 @@ def pure_pursuit(pose: np.ndarray, target: np.ndarray, v: float = 0.5, w_max: fl
     The arc through the robot, tangent to its heading, that meets the goal point has curvature
     gamma = 2 y / l^2 (y: the point's lateral offset in the robot frame, l: its distance); the
     robot drives it at ``v``, slowed to w_max / |gamma| where the turn rate would exceed
-    ``w_max``, and turns on the spot toward a point behind it (x < 0: no arc of positive speed
-    meets it). It never looks at the lidar.
+    ``w_max``. A goal point more than ``spin_above`` rad off the heading (behind it, or at a start
+    facing away from the path) is turned to on the spot first, as the rotate-to-heading of
+    Nav2's regulated pure pursuit does, rather than driven to on a wide arc. It never looks at the lidar.
     """
     pose = np.asarray(pose, dtype=np.float64).reshape(-1, 3)
     d = np.asarray(target, dtype=np.float64).reshape(-1, 2) - pose[:, :2]
@@ -38,7 +42,7 @@ def pure_pursuit(pose: np.ndarray, target: np.ndarray, v: float = 0.5, w_max: fl
     gamma = 2.0 * y / l2
     speed = np.minimum(v, w_max / np.maximum(np.abs(gamma), 1e-12))
     w = np.clip(speed * gamma, -w_max, w_max)
-    behind = x < 0
-    speed = np.where(behind, 0.0, speed)
-    w = np.where(behind, np.where(y >= 0, w_max, -w_max), w)
+    spin = np.abs(np.arctan2(y, x)) > spin_above
+    speed = np.where(spin, 0.0, speed)
+    w = np.where(spin, np.where(y >= 0, w_max, -w_max), w)
     return np.stack([speed, w], axis=1)

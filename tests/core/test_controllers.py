@@ -24,8 +24,11 @@ def test_straight_ahead_and_the_arc_through_a_point_to_the_side():
 
 
 def test_a_sharp_turn_slows_to_the_turn_rate_limit_and_a_point_behind_turns_on_the_spot():
-    v, w = pure_pursuit(np.array([0.0, 0.0, 0.0]), np.array([0.1, -0.5]), v=0.5, w_max=1.0)[0]
-    gamma = 2 * -0.5 / 0.26
+    v, w = pure_pursuit(np.array([0.0, 0.0, 0.0]), np.array([0.4, -0.5]), v=0.5, w_max=1.0)[0]
+    gamma = 2 * -0.5 / 0.41
     assert w == pytest.approx(-1.0) and v == pytest.approx(1.0 / abs(gamma))
     np.testing.assert_allclose(pure_pursuit(np.array([0.0, 0.0, 0.0]), np.array([-1.0, 0.2]))[0], [0.0, 1.0])
     np.testing.assert_allclose(pure_pursuit(np.array([0.0, 0.0, 0.0]), np.array([-1.0, -0.2]))[0], [0.0, -1.0])
+    # more than 60 degrees off the heading: on the spot too (a start facing away from the path)
+    np.testing.assert_allclose(pure_pursuit(np.array([0.0, 0.0, 0.0]), np.array([0.1, 0.5]))[0], [0.0, 1.0])
+    assert pure_pursuit(np.array([0.0, 0.0, 0.0]), np.array([0.1, 0.5]), spin_above=math.pi / 2)[0, 0] > 0
