@@ -38,7 +38,18 @@ def test_route_prints_its_result_and_draws_it(setup, capsys):
     # a policy (an untrained one: it may end any way), from a run folder
     assert main(["route", "--run", setup["run"], "--world", setup["world"], "--start", "0.8,2.0,0",
                  "--goal", "5.2,2.0"]) == 0
-    assert capsys.readouterr().out.split()[0] in ("goal", "collision", "timeout")
+    first = capsys.readouterr().out
+    assert first.split()[0] in ("goal", "collision", "timeout")
+    # an ONNX export of the same policy drives the same route
+    pytest.importorskip("onnxruntime")
+    pytest.importorskip("onnx")
+    from expertnav.deploy.export import export_onnx
+
+    onnx = export_onnx(setup["run"], setup["root"] / "policy.onnx")
+    capsys.readouterr()
+    assert main(["route", "--run", str(onnx), "--world", setup["world"], "--start", "0.8,2.0,0",
+                 "--goal", "5.2,2.0"]) == 0
+    assert capsys.readouterr().out.split()[0] == first.split()[0]
     assert main(["route", "--world", setup["world"], "--start", "0.8,2.0,0", "--goal", "5.2,2.0"]) == 2
     assert "needs a policy (--run)" in capsys.readouterr().err
     assert main(["route", "--controller", "pure-pursuit", "--world", setup["world"], "--start", "0.8,2.0,0",
