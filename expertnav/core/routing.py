@@ -11,7 +11,10 @@ simulated routes (:mod:`expertnav.experiments.routes`) and a robot's node can sh
 default, inside the 1.5-6 m goal distances the policy was trained on) along the path beyond the
 path point closest to the robot, never past the path's end. The closest point is searched only
 from the progress made so far (``s``, m along the path) up to ``window`` m beyond it, so that it
-never jumps back, nor ahead to a later stretch of the path behind a wall.
+never jumps back, nor ahead to a later stretch of the path behind a wall. With ``in_sight`` (the
+default) the waypoint is pulled back along the path, in eighths of the lookahead, until the
+straight line from the robot to it keeps the plan's clearance (radius + margin, or the least of
+its two ends' where they have less): a waypoint round a corner would have the policy cut it.
 
 **Planning again** (``replans`` counts them, ``reasons`` says why; every replan starts at the
 robot's pose and ends at the same final goal):
@@ -54,6 +57,9 @@ class FollowRules:
 
     lookahead: float = DEFAULT_LOOKAHEAD
     """m along the path from the robot's closest point to the waypoint."""
+    in_sight: bool = True
+    """pull the waypoint back along the path until the straight line to it keeps clear (see
+    :meth:`RouteFollower.waypoint`), so that it is not handed round a corner."""
     window: float = 3.0
     """m beyond the progress made in which the closest path point is searched."""
     stray: float = DEFAULT_STRAY
@@ -247,7 +253,34 @@ class RouteFollower:
             reason = "no_progress"
         if reason is not None and self._replan(pose, reason):
             self._progress(pose)
-        return point_at(self.path, self.s + r.lookahead)
+        return self.waypoint(pose)
+
+    def waypoint(self, pose) -> np.ndarray:
+        """The point ``lookahead`` m along the path beyond the progress made; with ``in_sight``,
+        the farthest of the points ``lookahead`` * (1, 7/8, ..., 1/8) m along whose straight line
+        from the robot keeps the clearance of the plan (radius + margin, or the least of the two
+        ends' where they have less), else the nearest of them."""
+        r = self.rules
+        if not r.in_sight:
+            return point_at(self.path, self.s + r.lookahead)
+        from skimage.draw import line
+
+        p = self.planner
+        g, clear = p.grid, p.clearance
+        here = g.world_to_cell(np.asarray(pose, dtype=np.float64).reshape(-1)[:2])
+        c0 = float(g.lookup(clear, np.asarray(pose, dtype=np.float64).reshape(-1)[None, :2], 0.0)[0])
+        pt = None
+        for k in range(8):
+            pt = point_at(self.path, self.s + r.lookahead * (1.0 - k / 8.0))
+            cell = g.world_to_cell(pt)
+            rr, cc = line(int(here[0]), int(here[1]), int(cell[0]), int(cell[1]))
+            ok = g.contains(np.stack([rr, cc], axis=-1))
+            if not ok.all():
+                continue
+            need = min(p.radius + p.margin, c0, float(clear[cell[0], cell[1]])) - g.resolution
+            if clear[rr, cc].min() >= need:
+                return pt
+        return pt
 
     def done(self, pose, reach: float) -> bool:
         """Whether the robot is within ``reach`` m of the path's end, with the progress along the

@@ -117,3 +117,26 @@ def test_a_leg_follower_rejoins_its_path_and_a_loop_is_done_only_once_driven(pla
     for p in resample_path(np.array([[5.0, 2.0], [7.0, 2.0], [7.0, 7.0], [2.0, 7.0], [2.0, 2.1]]), 0.5):
         f.update((*p, 0.0))
     assert f.replans == 1 and f.done((2.0, 2.1, 0.0), 0.3)
+
+
+def test_the_waypoint_in_sight_is_not_handed_round_a_corner():
+    """An L corridor 2 m wide round a block: 1.4 m before the corner the point 4 m along the plan
+    is behind the block's corner; in sight, the waypoint is pulled back to where the line to it
+    keeps clear."""
+    world = parse_world({"name": "ell", "size": [10.0, 10.0], "boundary": {"thickness": 0.2},
+                         "obstacles": [{"type": "box", "center": [6.05, 6.05], "size": [7.9, 7.9]}]})
+    planner = GlobalPlanner(rasterize(world), radius=0.3, margin=0.2)
+    path = np.array([[3.5, 1.1], [1.1, 1.1], [1.1, 9.0]])
+    pose = (2.5, 1.1, math.pi)
+    blind = RouteFollower(planner, path[-1], FollowRules(lookahead=4.0, in_sight=False), path=path)
+    np.testing.assert_allclose(blind.update(pose), [1.1, 3.7], atol=1e-9)  # 1.4 m on, 2.6 m up
+    seeing = RouteFollower(planner, path[-1], FollowRules(lookahead=4.0), path=path)
+    wp = seeing.update(pose)
+    assert wp[0] == pytest.approx(1.1) and 1.1 < wp[1] < 3.0  # round the corner, but less far
+    # the line from the robot to it keeps the plan's clearance (here: the robot's own, 1 m)
+    xs = np.linspace(0.0, 1.0, 50)[:, None] * (wp - pose[:2]) + pose[:2]
+    assert planner.grid.lookup(planner.clearance, xs, 0.0).min() >= 0.5 - 0.05
+    # in the open, the waypoint is the plain one
+    long = np.array([[9.0, 1.1], [1.1, 1.1], [1.1, 9.0]])
+    seeing = RouteFollower(planner, path[-1], FollowRules(lookahead=2.5), path=long)
+    np.testing.assert_allclose(seeing.update((8.0, 1.1, math.pi)), [5.5, 1.1], atol=1e-9)
