@@ -113,6 +113,7 @@ class RouteFollower:
         self._t = 0  # steps since start
         self._last_block = -10 ** 9
         self._pending_block = False  # a blocking return seen during the cooldown
+        self._last, self._last_distance = None, 0.0  # the last progress query and its answer
         if self.path is not None:
             self._set_path(self.path, first=True)
 
@@ -185,6 +186,9 @@ class RouteFollower:
     # ------------------------------------------------------------------ one step
     def _progress(self, pose) -> float:
         """The closest path point's distance, updating ``s`` (searched in [s, s + window])."""
+        key = (self.path, self.s, float(pose[0]), float(pose[1]))
+        if self._last is not None and self._last[0] is key[0] and self._last[1:] == key[1:]:
+            return self._last_distance  # the same pose on the same path again (done, then update)
         cum = self._cum
         hi = self.s + self.rules.window
         i0 = max(0, int(np.searchsorted(cum, self.s, side="right")) - 1)
@@ -192,6 +196,7 @@ class RouteFollower:
         sub = self.path[i0:i1 + 1]
         near = closest_point(sub, pose, s_min=self.s - cum[i0])
         self.s = float(cum[i0] + near.s)
+        self._last, self._last_distance = (self.path, self.s, key[2], key[3]), near.distance
         return near.distance
 
     def _unexplained(self, pose, scan) -> np.ndarray:
@@ -281,6 +286,12 @@ class RouteFollower:
             if clear[rr, cc].min() >= need:
                 return pt
         return pt
+
+    def progress(self, pose) -> float:
+        """Update the progress along the path (``s``, m) for ``pose`` and return it."""
+        if self.path is not None:
+            self._progress(np.asarray(pose, dtype=np.float64).reshape(-1))
+        return self.s
 
     def done(self, pose, reach: float) -> bool:
         """Whether the robot is within ``reach`` m of the path's end, with the progress along the

@@ -8,9 +8,11 @@ pure pursuit) in a one-env :class:`~expertnav.core.sim.BatchSim`, each leg throu
 past its end; replanning to the leg's end by the follower's rules). The footprint's sweep is
 accounted at every step (:class:`~expertnav.core.coverage.CoverageMap`).
 
-**Legs and waypoints.** A leg is done when the robot is within 0.3 m (eta_delta) of its end,
-its waypoint, having made its way along it (:meth:`~expertnav.core.routing.RouteFollower.done`:
-an edge pass is a loop that ends where it starts). A leg not done within ``route_steps(its length)`` steps (three times its length at
+**Legs and waypoints.** Each leg's follower follows the leg and, beyond its end, the next legs
+for a lookahead and a metre, so that the waypoint runs on into the next leg rather than stopping
+the robot at every lane's end. A leg is done when the progress along it comes within 0.3 m
+(eta_delta) of its end, its waypoint (an edge pass is a loop that ends where it starts: progress,
+not position, tells its end). A leg not done within ``route_steps(its length)`` steps (three times its length at
 0.5 m/s, at least 10 s) is skipped: ``skipped_waypoints`` counts it and the robot goes on to the
 next leg. A robot more than 0.5 m from the start of its next leg (after a skip or a recovery) is
 first led back to it by a plan.
@@ -36,7 +38,7 @@ from expertnav.core.config import SimConfig
 from expertnav.core.constants import DT, ETA_DELTA
 from expertnav.core.coverage import (DEFAULT_EDGE_CLEARANCE, DEFAULT_LANE_CLEARANCE, DEFAULT_WIDTH, CoverageMap,
                                      CoveragePlan, plan_coverage)
-from expertnav.core.planning import GlobalPlanner, PlanningError
+from expertnav.core.planning import GlobalPlanner, PlanningError, arc_lengths, point_at
 from expertnav.core.routing import FollowRules, RouteFollower
 from expertnav.core.worlds import World, load_world
 from expertnav.experiments.routes import (Controller, load_route_policy, policy_controller, pure_pursuit_controller,
@@ -111,12 +113,17 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
                 path = np.concatenate([planner.plan(pose, path[0]), path[1:]])
             except PlanningError:
                 pass  # the follower plans to the leg's end when it finds the robot strayed
-        follower = RouteFollower(planner, path[-1], rules, path=path, rejoin=REJOIN_AHEAD)
-        limit = route_steps(follower.length)
+        limit = route_steps(float(arc_lengths(path)[-1]))
+        # the legs after this one, up to a lookahead and a metre beyond its end: the waypoint runs on
+        # into the next leg instead of stopping at this one's end
+        after = _ahead(legs[li + 1:], rules.lookahead + 1.0)
+        full = path if after is None else np.concatenate([path, after[1:]])
+        tail = 0.0 if after is None else float(arc_lengths(after)[-1])
+        follower = RouteFollower(planner, full[-1], rules, path=full, rejoin=REJOIN_AHEAD)
         t_leg, hits = 0, 0
         while True:
             pose = sim.pose[0].copy()
-            if follower.done(pose, ETA_DELTA):
+            if _passed(follower, pose, tail):
                 break
             if t_leg >= limit:
                 skipped += 1
@@ -175,6 +182,36 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
         "_poses": np.asarray(poses), "_coverage": cover, "_plan": plan,
     }
     return out
+
+
+def _ahead(legs, length: float) -> Optional[np.ndarray]:
+    """The path of ``legs`` joined, cut ``length`` m along (None without legs)."""
+    if not legs:
+        return None
+    parts, got = [legs[0].path], float(legs[0].length)
+    for leg in legs[1:]:
+        if got >= length:
+            break
+        parts.append(leg.path[1:])
+        got += leg.length
+    p = np.concatenate(parts)
+    cum = arc_lengths(p)
+    if cum[-1] <= length:
+        return p
+    return np.concatenate([p[cum < length], point_at(p, length)[None]])
+
+
+def _passed(follower: RouteFollower, pose, tail: float) -> bool:
+    """Whether the robot has reached its leg's end: ``tail`` m before the end of the follower's
+    path (the next legs' part, which a replan that rejoins the path keeps); done when the progress
+    along the path is within eta_delta of it, or the robot within eta_delta of it with the progress
+    within a metre."""
+    follower.progress(pose)
+    end_s = follower.length - tail
+    if follower.s >= end_s - ETA_DELTA:
+        return True
+    end = point_at(follower.path, end_s)
+    return math.hypot(pose[0] - end[0], pose[1] - end[1]) < ETA_DELTA and follower.s >= end_s - 1.0
 
 
 def _bar(total: int, progress: bool):
