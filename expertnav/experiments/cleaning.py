@@ -3,25 +3,26 @@
 :func:`clean` plans the coverage path (:func:`expertnav.core.coverage.plan_coverage`: edge passes
 and boustrophedon lanes over the reachable floor, joined by planned paths) from a start and
 drives its legs in order with a controller of :mod:`expertnav.experiments.routes` (the policy, or
-pure pursuit) in a one-env :class:`~expertnav.core.sim.BatchSim`, each leg through a
-:class:`~expertnav.core.routing.RouteFollower` (the waypoint ``lookahead`` m along the leg, never
-past its end; replanning to the leg's end by the follower's rules). The footprint's sweep is
+pure pursuit; :func:`cleaning_controller` gives each its cleaning lookahead) in a one-env
+:class:`~expertnav.core.sim.BatchSim`, each leg through a
+:class:`~expertnav.core.routing.RouteFollower` (the waypoint ``lookahead`` m along the path, in
+sight; replanning by the follower's rules, back to the leg ahead). The footprint's sweep is
 accounted at every step (:class:`~expertnav.core.coverage.CoverageMap`).
 
 **Legs and waypoints.** Each leg's follower follows the leg and, beyond its end, the next legs
 for a lookahead and a metre, so that the waypoint runs on into the next leg rather than stopping
 the robot at every lane's end. A leg is done when the progress along it comes within 0.3 m
 (eta_delta) of its end, its waypoint (an edge pass is a loop that ends where it starts: progress,
-not position, tells its end). A leg not done within ``route_steps(its length)`` steps (three times its length at
-0.5 m/s, at least 10 s) is skipped: ``skipped_waypoints`` counts it and the robot goes on to the
-next leg. A robot more than 0.5 m from the start of its next leg (after a skip or a recovery) is
-first led back to it by a plan.
+not position, tells its end). A leg not done within ``route_steps(its length)`` steps (three
+times its length at 0.5 m/s, at least 10 s) is skipped: ``skipped_waypoints`` counts it and the
+robot goes on to the next leg. A robot more than 0.5 m from the start of its next leg (after a
+skip or a recovery) is first led back to it by a plan.
 
 **Collisions** are counted, never silent. The robot backs off: the env is reset at the last
 *safe* pose at least 0.5 m of driving before the collision (safe: the lidar's minimum >= 0.4 m and
 >= ``edge_clearance`` m from the map's obstacles), heading as it was there, and the leg goes on
-from there with a new plan to its end. The second collision on one leg skips it. Without a safe pose to go back to, the run
-stops, and ``stopped`` says where and why.
+from there with a new plan back to it. The second collision on one leg skips it. Without a safe
+pose to go back to, the run stops, and ``stopped`` says where and why.
 """
 
 from __future__ import annotations
@@ -49,6 +50,26 @@ REJOIN_AHEAD = 1.0  #: m ahead of the progress made along a leg where a replan r
 SAFE_LMIN = 0.4  #: m, the lidar's minimum at a pose the robot may back off to
 BACK_OFF = 0.5  #: m of driving between the collision and the pose backed off to
 LEG_COLLISIONS = 2  #: collisions on one leg that skip it
+#: m, the policy's waypoint along the cleaning path: at 1.0 and 1.5 m (the routes' 1.0 m) the trained
+#: policy stood still at the lanes' ends, where the waypoint turns back behind it, and skipped 135 and
+#: 72 of expert_hall's 202 waypoints; at 2.5 m, 14 (docs/results.md)
+CLEAN_POLICY_LOOKAHEAD = 2.5
+#: m, pure pursuit's lookahead on the cleaning path, whose edge passes are 5 cm beyond the collision
+#: distance and whose lanes are 0.5 m apart: at the routes' 0.6 m it cut them (53 collisions in
+#: expert_hall, 7 at 0.3 m)
+CLEAN_PP_LOOKAHEAD = 0.3
+
+
+def cleaning_controller(kind: str, policy=None) -> Controller:
+    """The controller that cleans: 'policy' (needs ``policy``) or 'pure-pursuit', each with its
+    cleaning lookahead."""
+    if kind == "pure-pursuit":
+        return pure_pursuit_controller(lookahead=CLEAN_PP_LOOKAHEAD)
+    if kind == "policy":
+        if policy is None:
+            raise ValueError("cleaning with the policy needs --run (or --controller pure-pursuit)")
+        return policy_controller(policy, lookahead=CLEAN_POLICY_LOOKAHEAD)
+    raise ValueError(f"controller: expected policy or pure-pursuit, got {kind!r}")
 
 
 def default_start(world: World, planner: GlobalPlanner) -> np.ndarray:
@@ -286,15 +307,8 @@ def clean_command(run: Optional[str | Path], world: World | str, width: float = 
     from expertnav.experiments.evaluate.common import _write_json
 
     w, planner = world_planner(world)
-    if controller == "pure-pursuit":
-        ctrl, sim = pure_pursuit_controller(), None
-    elif controller == "policy":
-        if run is None:
-            raise ValueError("cleaning with the policy needs --run (or --controller pure-pursuit)")
-        policy, sim = load_route_policy(run)
-        ctrl = policy_controller(policy)
-    else:
-        raise ValueError(f"controller: expected policy or pure-pursuit, got {controller!r}")
+    policy, sim = load_route_policy(run) if (run is not None and controller == "policy") else (None, None)
+    ctrl = cleaning_controller(controller, policy)
     res = clean(ctrl, w, width=width, start=start, planner=planner, sim_config=sim_settings(sim), progress=progress)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -27,10 +27,11 @@ def routes_and_cleaning(out: Path, run: Path, quick: bool = False) -> dict:
     pursuit (``OUT/routes/``), and the cleaning of expert_hall by the policy and by pure pursuit
     (``OUT/clean/``, ``OUT/clean_pure_pursuit/``: coverage.json and coverage.png each). Returns
     what the report shows, with ``wall_s``."""
-    from expertnav.experiments.cleaning import clean, format_clean, plot_coverage, public
+    from expertnav.core.coverage import plan_coverage
+    from expertnav.experiments.cleaning import (clean, cleaning_controller, default_start, format_clean,
+                                                plot_coverage, public)
     from expertnav.experiments.evaluate.common import _torch_threads, _write_json
-    from expertnav.experiments.routes import (evaluate_routes, load_route_policy, policy_controller,
-                                              pure_pursuit_controller, sim_settings, world_planner)
+    from expertnav.experiments.routes import evaluate_routes, load_route_policy, sim_settings, world_planner
 
     t0 = time.time()
     policy, sim = load_route_policy(run)
@@ -39,10 +40,12 @@ def routes_and_cleaning(out: Path, run: Path, quick: bool = False) -> dict:
         routes = evaluate_routes(policy, NAV_WORLD, n=6 if quick else NAV_ROUTES, sim_config=sim_cfg,
                                  out_dir=out / "routes")
         world, planner = world_planner(NAV_WORLD)
+        start = default_start(world, planner)
+        plan = plan_coverage(planner, start)  # one plan for both controllers
         cleaning = {}
-        for key, ctrl in (("clean", policy_controller(policy)), ("clean_pure_pursuit", pure_pursuit_controller())):
-            res = clean(ctrl, world, planner=planner, sim_config=sim_cfg, progress=True,
-                        max_steps=QUICK_CLEAN_STEPS if quick else None)
+        for key, kind in (("clean", "policy"), ("clean_pure_pursuit", "pure-pursuit")):
+            res = clean(cleaning_controller(kind, policy), world, start=start, planner=planner, plan=plan,
+                        sim_config=sim_cfg, progress=True, max_steps=QUICK_CLEAN_STEPS if quick else None)
             folder = out / key
             folder.mkdir(parents=True, exist_ok=True)
             png = plot_coverage(world, res, folder / "coverage.png")

@@ -212,7 +212,7 @@ def navigation_section(out: Path, nav: dict) -> list[str]:
     md = [f"## Long routes and cleaning ({r['world']})\n",
           f"{r['routes']} routes, start and goal {r['distance'][0]:g}-{r['distance'][1]:g} m apart (mean plan "
           f"{next(iter(r['controllers'].values()))['mean_planned_length']:.1f} m), drawn reachable by the planner. "
-          "*policy+planner*: the trained policy handed a waypoint 2.5 m ahead along the global plan (replanning "
+          "*policy+planner*: the trained policy handed a waypoint 1 m ahead along the global plan (replanning "
           "when it strays 1 m, when the lidar sees the plan blocked, or after 10 s without progress); *bare "
           "policy*: the final goal only; *pure pursuit* (Coulter 1992): the same plan tracked at 0.5 m/s with a "
           "0.6 m lookahead. A route ends at the goal, at the first collision or after three times the plan's "
@@ -231,8 +231,8 @@ def navigation_section(out: Path, nav: dict) -> list[str]:
     first = next(iter(nav["cleaning"].values()))
     md += [f"Cleaning {first['world']} at a {first['width']:g} m width: edge passes along every wall and "
            f"obstacle and boustrophedon lanes, {first['planned_length_m']:.0f} m planned, driven leg by leg "
-           f"(coverage: of the {first['floor_m2']:.0f} m² of reachable free floor; a collision is counted and "
-           "the robot backs off to its last safe pose).\n",
+           f"(the policy's waypoint 2.5 m ahead, pure pursuit's 0.3 m; coverage: of the {first['floor_m2']:.0f} m² "
+           "of reachable free floor; a collision is counted and the robot backs off to its last safe pose).\n",
            _table(["controller", "coverage", "collisions", "time (s)", "driven (m)", "skipped waypoints",
                    "stopped"], rows), ""]
     for key, c in nav["cleaning"].items():

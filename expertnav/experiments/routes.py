@@ -8,7 +8,7 @@ the route's final goal, so that the simulator's goal flag means arrival. Three c
 (:func:`controllers`):
 
 - ``policy+planner``: the policy's observation has the delta and theta of the waypoint of a
-  :class:`~expertnav.core.routing.RouteFollower` (2.5 m ahead along the plan, replanning when the
+  :class:`~expertnav.core.routing.RouteFollower` (1.0 m ahead along the plan, in sight, replanning when the
   robot strays, the lidar sees the way blocked, or it makes no progress) instead of the final goal;
 - ``bare policy``: the same policy given the final goal only (the simulator's own observation);
 - ``pure pursuit``: the same plan and follower (0.6 m lookahead) tracked by
@@ -51,7 +51,10 @@ BUDGET_FACTOR = 3.0
 MIN_STEPS = 100  #: the shortest episode limit, steps
 ROUTE_DISTANCE = (6.0, 30.0)  #: m, straight-line start-goal distance of evaluation routes
 ROUTES_SEED = 20221011  #: seed of the evaluation routes
-POLICY_LOOKAHEAD = 2.5  #: m, the policy's waypoint along the plan
+#: m, the policy's waypoint along the plan: of 1.0, 1.5, 2.0 and 2.5 m, 1.0 m reached the most goals
+#: on 100 validation routes (seeds 1 and 2, not the evaluation's) in expert_hall (100%; 98% at 2.5 m)
+#: and training_arena (97%; 88% at 2.5 m), and the soonest (docs/results.md)
+POLICY_LOOKAHEAD = 1.0
 PP_LOOKAHEAD = 0.6  #: m, pure pursuit's lookahead
 PP_SPEED = 0.5  #: m/s, pure pursuit's cruise speed
 ENDS = ("goal", "collision", "timeout")
