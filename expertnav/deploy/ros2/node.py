@@ -205,6 +205,8 @@ class ExpertnavNode:
         ours = "geometry_msgs/msg/" + self.cmd_type.__name__
         for info in self.node.get_subscriptions_info_by_topic(self.pub_cmd.topic_name):
             if info.topic_type != ours and info.topic_type not in self._warned_types:
+                if info.node_name.startswith("_NODE_NAME_UNKNOWN"):
+                    continue  # discovery has the endpoint but not yet its node: name it at the next check
                 self._warned_types.add(info.topic_type)
                 flag = "true" if info.topic_type.endswith("TwistStamped") else "false"
                 self.node.get_logger().warning(
