@@ -152,7 +152,7 @@ def _evaluate(a):
     from expertnav.experiments.evaluate import evaluate_run
 
     evaluate_run(a.run_dir, demos=a.demos, world=a.world, episodes=a.episodes, coefficients=a.coefficients,
-                 routes=a.routes, routes_world=a.routes_world)
+                 routes=a.routes, routes_world=a.routes_world, suite=a.suite, suite_size=a.suite_size)
 
 
 def _route(a):
@@ -360,6 +360,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also K long routes (6-30 m) by the policy with the planner, the bare policy and pure "
                         "pursuit: eval/routes.json, eval/routes.png")
     s.add_argument("--routes-world", default="expert_hall", metavar="W", help="the world of --routes")
+    s.add_argument("--suite", choices=["buildings"], default=None,
+                   help="also the buildings suite: held-out generated floors, success / collision / timeout by "
+                        "category (eval/buildings.json, eval/buildings.png)")
+    s.add_argument("--suite-size", type=_positive_int, default=None, metavar="N",
+                   help="floors of --suite (default 200)")
     s.set_defaults(fn=_evaluate)
 
     s = sub.add_parser("route", help="one route by a policy following a global plan; prints the result, draws it")

@@ -41,6 +41,9 @@ from expertnav.core.geometry import obstacles_to_primitives, point_segment_dista
 from expertnav.core.planning import DEFAULT_MARGIN, GlobalPlanner, PlanningError, arc_lengths, resample_path
 from expertnav.core.worlds import World, rasterize
 
+#: the first floor seed of the evaluation's held-out buildings (``expertnav evaluate --suite buildings``):
+#: the floors a training run generates are drawn from seeds below it
+EVAL_FLOOR_SEED0 = 1_000_000_000
 CATEGORIES = ("narrow_gap", "corridor_corner", "doorway", "clutter", "open_room")  #: in precedence order
 CORNER_TURN = math.radians(60.0)  #: rad: a turn sharper than this inside a corridor is a corridor corner
 CORNER_CHORD = 0.5  #: m: the chords before and after a path point whose angle is its turn

@@ -21,7 +21,8 @@ from expertnav.core.worlds import World, load_world
 Coefficients = Union[None, str, os.PathLike, Mapping[str, float]]
 #: what an evaluation writes: its folder holds these and nothing else (it is replaced as a whole)
 EVAL_FILES = ("table4.json", "table5.json", "scenarios.json", "generalization.json", "summary.json",
-              "trajectories.npz", "fig4_trajectories.png", "fig5_scenarios.png", "routes.json", "routes.png")
+              "trajectories.npz", "fig4_trajectories.png", "fig5_scenarios.png", "routes.json", "routes.png",
+              "buildings.json", "buildings.png")
 
 
 def _fmt(x, spec: str = ".2f") -> str:
@@ -68,6 +69,10 @@ def format_summary(summary: Mapping) -> str:
     lines.append(f"generalization in {g['world']} ({g['episodes']} pairs): success {g['success']:.0%}, "
                  f"collision {g['collision']:.0%}, timeout {g['timeout']:.0%}, "
                  f"mean path {g['mean_path_length']:.2f} m")
+    if summary.get("buildings"):
+        from expertnav.experiments.evaluate.buildings import format_buildings
+
+        lines.append(format_buildings(summary["buildings"]))
     r = summary.get("routes")
     if r:
         lines.append(f"long routes in {r['world']} ({r['routes']}): " + "; ".join(
@@ -105,7 +110,8 @@ def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str
                     scenarios: bool = True, figures: bool = True, verbose: bool = True,
                     threads: Optional[int] = 1, coefficients_source: Optional[str] = None,
                     extra: Optional[Mapping] = None, routes: Optional[int] = None,
-                    routes_world: str = "expert_hall") -> dict:
+                    routes_world: str = "expert_hall", suite: Optional[str] = None,
+                    suite_size: Optional[int] = None) -> dict:
     """Evaluate ``policy`` (obs (N, 24) -> actor-space actions (N, 2), or an Actor) against
     ``demos`` (a folder or a list of :class:`~expertnav.method.demos.schema.Demo`); write the files listed in
     :mod:`expertnav.experiments.evaluate` into ``out_dir`` and return the summary dict (``table4``, ``table5`` with
@@ -119,7 +125,9 @@ def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str
     ``train_world``). ``coefficients``: of the expert-feature reward used for r_ep, a mapping or a
     coefficients file (default: Table 3); ``coefficients_source`` says where a mapping came from
     (default 'given'). ``sim_config``: a SimConfig or its dict (the run's ``env.sim``; max_steps is
-    fixed at 500). ``episodes``: generalization pairs (>= 1). ``threads``: torch threads while
+    fixed at 500). ``episodes``: generalization pairs (>= 1). ``suite``: also a suite of
+    :mod:`expertnav.experiments.evaluate.buildings` ('buildings': held-out generated floors,
+    ``suite_size`` of them, default 200) into ``buildings.json`` and ``buildings.png``. ``threads``: torch threads while
     evaluating (None: leave as is). ``extra``: more keys for the summary (evaluate_run's
     ``checkpoint``). A world that does not load, ``episodes`` < 1, no demo file that Table 5 can
     replay or a refused ``out_dir`` raise before anything is computed or written.
@@ -128,12 +136,14 @@ def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str
     with _torch_threads(threads):
         return _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, source, train_world,
                                 sim_config, label, seed, scenarios, figures, verbose, dict(extra or {}),
-                                (routes, routes_world))
+                                (routes, routes_world), (suite, suite_size))
 
 
 def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, source, train_world, sim_config, label,
-                     seed, scenarios, figures, verbose, extra, routes=(None, "expert_hall")) -> dict:
+                     seed, scenarios, figures, verbose, extra, routes=(None, "expert_hall"),
+                     suite=(None, None)) -> dict:
     fn = as_policy(policy)
+    _check_suite(*suite)
     gen_world = world or default_generalization_world(train_world)
     _check_generalization(gen_world, episodes)  # before minutes of Tables 4-5 and any file
     if routes[0]:
@@ -144,7 +154,7 @@ def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, sour
     _check_out_dir(out)
     with atomic_dir(out) as work:
         summary = _evaluate_into(fn, demos, work, gen_world, episodes, coefficients, source, train_world,
-                                 sim_config, label, seed, scenarios, figures, routes)
+                                 sim_config, label, seed, scenarios, figures, routes, suite)
         summary = {"label": label, "out_dir": str(out), **summary, **extra,
                    "files": {k: str(out / Path(v).name) for k, v in summary["files"].items()}}
         summary["files"]["summary"] = str(out / "summary.json")
@@ -155,7 +165,7 @@ def _evaluate_policy(policy, demos, out_dir, world, episodes, coefficients, sour
 
 
 def _evaluate_into(fn, demos, out: Path, gen_world, episodes, coefficients, source, train_world, sim_config, label,
-                   seed, scenarios, figures, routes=(None, "expert_hall")) -> dict:
+                   seed, scenarios, figures, routes=(None, "expert_hall"), suite=(None, None)) -> dict:
     """Every file but summary.json into ``out``; the summary without label and out_dir."""
     files: dict[str, str] = {}
     t4 = table4(fn, demos)
@@ -195,7 +205,26 @@ def _evaluate_into(fn, demos, out: Path, gen_world, episodes, coefficients, sour
         summary["routes"] = {"world": res["world"], "routes": res["routes"],
                              **{name: {k: v for k, v in c.items() if k != "per_route"}
                                 for name, c in res["controllers"].items()}}
+    if suite[0]:
+        from expertnav.experiments.evaluate.buildings import SUITE_SIZE, evaluate_buildings
+
+        res = evaluate_buildings(fn, n=suite[1] or SUITE_SIZE, sim_config=sim_config, out_dir=out, figure=figures,
+                                 progress=True)
+        files["buildings"] = str(out / "buildings.json")
+        if figures:
+            files["buildings_png"] = str(out / "buildings.png")
+        summary["buildings"] = {k: v for k, v in res.items() if k not in ("episodes_detail", "figure")}
     return summary
+
+
+def _check_suite(name: Optional[str], size: Optional[int]) -> None:
+    """Refuse an unknown suite name or a size below 1 before minutes of Tables 4-5."""
+    from expertnav.experiments.evaluate.buildings import SUITES
+
+    if name is not None and name not in SUITES:
+        raise ValueError(f"suite: expected one of {list(SUITES)}, got {name!r}")
+    if size is not None and (isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1):
+        raise ValueError(f"suite size must be a whole number >= 1, got {size!r}")
 
 
 def evaluate_run(run_dir: str | Path, demos, world: Optional[str] = None, episodes: int = 100,
