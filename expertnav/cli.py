@@ -110,6 +110,15 @@ def _bench_ceiling(a):
     print(json.dumps(res) if a.json else json.dumps(res, indent=2))
 
 
+def _diagnose_stalls(a):
+    from expertnav.experiments.stalls import diagnose_stalls, format_stalls, write_stalls
+
+    rep = diagnose_stalls(a.run_dir, world=a.world, episodes=a.episodes, scenarios=not a.no_scenarios)
+    print(format_stalls(rep))
+    if a.out:
+        print(write_stalls(rep, a.out))
+
+
 def _demos_collect(a):
     from expertnav.method.demos.collect import collect
 
@@ -296,6 +305,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--updates", type=_positive_int, default=400)
     s.add_argument("--no-sb3", action="store_true")
     s.set_defaults(fn=_bench_ceiling)
+
+    g = sub.add_parser("diagnose", help="diagnostics of a trained run").add_subparsers(dest="sub", required=True)
+    s = g.add_parser("stalls", help="why the policy stands still: stalls in its timeouts, the reward of standing, "
+                                    "its critic's values there (needs the run's checkpoints/state.pt)")
+    s.add_argument("run_dir")
+    s.add_argument("--world", default=None, help="world of the fixed pairs (default: the run's training world)")
+    s.add_argument("--episodes", type=_positive_int, default=100, help="fixed pairs")
+    s.add_argument("--no-scenarios", action="store_true", help="leave out the scenarios/ worlds")
+    s.add_argument("--out", default=None, metavar="JSON", help="also write the report as JSON")
+    s.set_defaults(fn=_diagnose_stalls)
 
     d = sub.add_parser("demos", help="expert demonstrations").add_subparsers(dest="sub", required=True)
     s = d.add_parser("collect", help="record demonstrations of a scripted expert")
