@@ -46,8 +46,9 @@ import numpy as np
 
 from expertnav.core.constants import MAX_RANGE
 from expertnav.core.geometry import point_segment_distance
+from expertnav.core.paths import DEFAULT_WINDOW, progress_in_window
 from expertnav.core.planning import (DEFAULT_LOOKAHEAD, DEFAULT_STRAY, GlobalPlanner, PlanningError, arc_lengths,
-                                     closest_point, point_at)
+                                     point_at)
 from expertnav.core.worlds.grid import BEAM_ANGLES, OCCUPIED, OccupancyGrid
 
 
@@ -60,7 +61,7 @@ class FollowRules:
     in_sight: bool = True
     """pull the waypoint back along the path until the straight line to it keeps clear (see
     :meth:`RouteFollower.waypoint`), so that it is not handed round a corner."""
-    window: float = 3.0
+    window: float = DEFAULT_WINDOW
     """m beyond the progress made in which the closest path point is searched."""
     stray: float = DEFAULT_STRAY
     """m from the path beyond which the robot has strayed (replan)."""
@@ -189,13 +190,8 @@ class RouteFollower:
         key = (self.path, self.s, float(pose[0]), float(pose[1]))
         if self._last is not None and self._last[0] is key[0] and self._last[1:] == key[1:]:
             return self._last_distance  # the same pose on the same path again (done, then update)
-        cum = self._cum
-        hi = self.s + self.rules.window
-        i0 = max(0, int(np.searchsorted(cum, self.s, side="right")) - 1)
-        i1 = min(len(cum) - 1, int(np.searchsorted(cum, hi, side="left")))
-        sub = self.path[i0:i1 + 1]
-        near = closest_point(sub, pose, s_min=self.s - cum[i0])
-        self.s = float(cum[i0] + near.s)
+        near = progress_in_window(self.path, self._cum, self.s, pose, self.rules.window)
+        self.s = near.s
         self._last, self._last_distance = (self.path, self.s, key[2], key[3]), near.distance
         return near.distance
 

@@ -25,7 +25,10 @@ builds the observation of eq 15 exactly as the simulator does (``BatchSim._sense
    (:func:`expertnav.core.obs.wrap_angle`); v_{t-1}, w_{t-1} = ``last_cmd`` clipped to
    [0, 1] x [-1, 1] (the simulator keeps the executed, clipped command).
 
-Pose and goal must be in the same frame (e.g. both in ``odom``).
+Pose and goal must be in the same frame (e.g. both in ``odom``). To follow a path instead of
+going straight to a goal, :class:`~expertnav.deploy.pathfollow.PathFollower` (numpy only, re-exported
+here) turns the pose into the waypoint to pass as ``goal``: ``goal = follower.update(pose)``, done
+when ``follower.done(pose)``.
 
 Inputs that cannot give a trustworthy command raise :class:`UnusableInput` (a ``ValueError``),
 never a command. The caller (the ROS node) then stops the robot. :meth:`Policy.act` also raises
@@ -59,6 +62,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 
 from expertnav.core import constants as C
+from expertnav.deploy.pathfollow import PathFollower  # noqa: F401  (re-exported: a path in place of a goal)
 from expertnav.deploy.scan import bin_readings, fill_empty_bins, longest_gap, valid_readings
 from expertnav.core.obs import bag_scan, wrap_angle
 from expertnav.deploy.sidecar import INPUT_NAME, read_sidecar, sidecar_path
