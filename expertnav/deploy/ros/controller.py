@@ -6,13 +6,20 @@ timer at the control rate (10 Hz, the simulator's dt). Each :meth:`Controller.st
 command is zero (stop) whenever:
 
 - there is no goal (``idle``), or the goal is reached (``goal reached``: delta < 0.3 m; latched
-  until a new goal arrives);
+  until a new goal or path arrives). A path (:meth:`Controller.set_path`, a ``nav_msgs/Path``)
+  replaces the goal: the policy is handed the waypoint of a
+  :class:`~expertnav.deploy.pathfollow.PathFollower` and the goal is the path's last pose, reached
+  by the same rule once the path is driven; an empty path is no goal (``idle: empty path``);
+- with map planning (``map_planning``, :class:`expertnav.deploy.ros.mapplan.MapPlanning`) the
+  goal is planned to on the latest map and the plan followed (``waiting: no map`` until a map
+  came; ``refused: no plan`` while none joins the robot to the goal, tried again every second);
 - no scan or no odometry has arrived yet (``waiting``), or the latest one arrived more than
   ``stale_s`` ago (``stale``). Ages are measured with the controller's clock on arrival
   (``time.monotonic``), not from message stamps, so unsynchronised robot clocks do not matter;
-- the goal's frame is not the odometry's frame, or the goal has a frame and the odometry none
-  (``refused``: this node does no tf lookups; send the goal in the odometry frame, or leave its
-  ``frame_id`` empty);
+- the goal's (or path's) frame is not the odometry's frame, or it has a frame and the odometry
+  none (``refused: goal frame``, ``refused: path frame``: this node does no tf lookups; send it in
+  the odometry frame, or leave its ``frame_id`` empty; with map planning a goal may also be in
+  the map's frame);
 - an obstacle is closer than 0.3 m (``stop: obstacle``; :class:`expertnav.deploy.runtime.ObstacleTooClose`:
   a collision in training, so the policy never acted there; drive the robot clear by hand);
 - the runtime refuses the inputs (:class:`expertnav.deploy.runtime.UnusableInput`: ``refused``);
@@ -32,8 +39,13 @@ import time
 import warnings
 from typing import Any, Callable, Optional
 
+import numpy as np
+
 from expertnav.core.constants import DT
-from expertnav.deploy.runtime import ObstacleTooClose, UnusableInput
+from expertnav.deploy.pathfollow import DEFAULT_LOOKAHEAD, PathFollower
+from expertnav.deploy.runtime import ObstacleTooClose, UnusableInput, binned_scan
+
+RETRY_PLAN_S = 1.0  #: s between two tries to plan a goal that could not be planned (map planning)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,13 +68,23 @@ class Controller:
     """Holds the latest inputs and turns them into commands (see the module doc).
 
     ``policy``: an :class:`expertnav.deploy.runtime.Policy` (anything with its ``act`` and
-    ``goal_reached``). ``clock``: seconds, monotonic (for tests).
+    ``goal_reached``). ``clock``: seconds, monotonic (for tests). ``lookahead``: m, the waypoint's
+    distance along a path. ``map_planning``: a :class:`~expertnav.deploy.ros.mapplan.MapPlanning`
+    to plan goals on (None: goals are driven to straight).
     """
 
     def __init__(self, policy: Any, stale_s: float = 0.5, clock: Callable[[], float] = time.monotonic,
-                 over_range_free: bool = False) -> None:
+                 over_range_free: bool = False, lookahead: float = DEFAULT_LOOKAHEAD,
+                 map_planning: Any = None) -> None:
         if not stale_s > 0:
             raise ValueError(f"stale_s must be > 0, got {stale_s}")
+        if not (isinstance(lookahead, (int, float)) and math.isfinite(lookahead) and lookahead >= 0):
+            raise ValueError(f"lookahead must be a distance >= 0 m, got {lookahead}")
+        self.lookahead = float(lookahead)
+        self.map_planning = map_planning
+        self._route: Any = None  # a PathFollower or a MapRoute: the goal is its end
+        self._route_kind = ""  # "path" or "map"
+        self._plan_failed_t, self._plan_error = -math.inf, ""
         self.policy = policy
         self.stale_s = float(stale_s)
         self.over_range_free = bool(over_range_free)
@@ -96,15 +118,34 @@ class Controller:
             self._pose_t = self.clock() if t is None else t
 
     def set_goal(self, x: float, y: float, frame: str = "") -> None:
-        """A new goal (m) in ``frame``; clears the reached latch."""
+        """A new goal (m) in ``frame``; replaces any path and clears the reached latch. With map
+        planning it is planned to at the next step."""
         with self._lock:
             self._goal = (float(x), float(y))
             self._goal_frame = frame or ""
             self._reached = False
+            self._route, self._route_kind = None, "map" if self.map_planning is not None else ""
+            self._plan_failed_t = -math.inf
+
+    def set_path(self, points: Any, frame: str = "") -> None:
+        """A new path: ``points`` (K, 2) [x, y] (m) in ``frame``; its last point is the goal. An
+        empty path clears the goal (the planner found none: stop). ValueError for points that are
+        not finite (K, 2) numbers."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2) if np.size(points) else np.zeros((0, 2))
+        follower = PathFollower(pts, self.lookahead) if len(pts) else None
+        with self._lock:
+            self._reached = False
+            if follower is None:
+                self._goal, self._route, self._route_kind = None, None, "empty"
+                return
+            self._goal = (float(pts[-1, 0]), float(pts[-1, 1]))
+            self._goal_frame = frame or ""
+            self._route, self._route_kind = follower, "path"
 
     def clear_goal(self) -> None:
         with self._lock:
             self._goal = None
+            self._route, self._route_kind = None, ""
             self._reached = False
 
     @property
@@ -129,7 +170,7 @@ class Controller:
 
     def _decide(self, now: float) -> ControlOutput:
         if self._goal is None:
-            return self._stop("idle: no goal")
+            return self._stop("idle: empty path" if self._route_kind == "empty" else "idle: no goal")
         if self._reached:
             return self._stop("goal reached", reached=True)
         if self._pose is None:
@@ -141,23 +182,61 @@ class Controller:
             return self._stop("stale: odometry", f"last odometry {age_pose:.2f} s ago (limit {self.stale_s} s)")
         if age_scan > self.stale_s:
             return self._stop("stale: scan", f"last scan {age_scan:.2f} s ago (limit {self.stale_s} s)")
-        if self._goal_frame and self._goal_frame.lstrip("/") != self._pose_frame.lstrip("/"):
-            return self._stop("refused: goal frame",
-                              f"goal frame {self._goal_frame!r} is not the odometry frame {self._pose_frame!r}")
+        if self._route_kind == "map" and self.map_planning.planner is None:
+            return self._stop("waiting: no map")
+        what = "path" if self._route_kind == "path" else "goal"
+        map_frame = self.map_planning.frame if self._route_kind == "map" else None
+        if self._goal_frame and self._goal_frame.lstrip("/") not in (self._pose_frame.lstrip("/"), map_frame):
+            return self._stop(f"refused: {what} frame",
+                              f"{what} frame {self._goal_frame!r} is not the odometry frame {self._pose_frame!r}"
+                              + (f" nor the map frame {map_frame!r}" if map_frame else ""))
+        ranges, a0, inc, kw = self._scan
+        if self.over_range_free:
+            kw = dict(kw, over_range_free=True)
+        target = self._goal
         try:
-            if self.policy.goal_reached(self._pose, self._goal):
+            if self._route_kind == "map":
+                planned = self._plan_step(now, ranges, a0, inc, kw)
+                if isinstance(planned, ControlOutput):
+                    return planned
+                target = planned
+            elif self._route is not None:
+                target = tuple(self._route.update(self._pose))
+            if self._route.done(self._pose) if self._route is not None else \
+                    self.policy.goal_reached(self._pose, self._goal):
                 self._reached = True
                 return self._stop("goal reached", reached=True)
-            ranges, a0, inc, kw = self._scan
-            if self.over_range_free:
-                kw = dict(kw, over_range_free=True)
-            v, w = self.policy.act(ranges, a0, inc, self._pose, self._goal, self.last_cmd, **kw)
+            v, w = self.policy.act(ranges, a0, inc, self._pose, target, self.last_cmd, **kw)
         except ObstacleTooClose as e:
             return self._stop("stop: obstacle", str(e))
         except UnusableInput as e:
             return self._stop("refused: unusable input", str(e))
+        if self._route is not None:
+            return ControlOutput(v, w, False, "driving", f"{what} {self._route.remaining():.2f} m left, waypoint "
+                                                         f"({target[0]:.2f}, {target[1]:.2f})")
         dx, dy = self._goal[0] - self._pose[0], self._goal[1] - self._pose[1]
         return ControlOutput(v, w, False, "driving", f"goal {math.hypot(dx, dy):.2f} m away")
+
+    def _plan_step(self, now: float, ranges, a0, inc, kw) -> Any:
+        """Map planning: the waypoint (x, y) in the odometry frame, or the stop to send (no map,
+        no plan: tried again after :data:`RETRY_PLAN_S`)."""
+        from expertnav.core.planning import PlanningError  # map planning needs the planner (train extra)
+
+        mp = self.map_planning
+        if self._route is None or self._route.follower is None:
+            if now - self._plan_failed_t < RETRY_PLAN_S:
+                return self._stop("refused: no plan", self._plan_error)
+        try:
+            if self._route is None:
+                self._route = mp.route(self._goal, self._goal_frame, self._pose_frame)
+            try:
+                scan180 = binned_scan(ranges, a0, inc, **kw)
+            except UnusableInput:
+                scan180 = None  # the policy call says why
+            return tuple(self._route.update(self._pose, scan180))
+        except (PlanningError, ValueError) as e:
+            self._plan_failed_t, self._plan_error = now, str(e)
+            return self._stop("refused: no plan", str(e))
 
 
 # ----------------------------------------------------------------------------- conversions
@@ -191,6 +270,14 @@ def odom_fields(msg: Any) -> dict:
 def goal_fields(msg: Any) -> dict:
     """PoseStamped -> keyword arguments of :meth:`Controller.set_goal` (x, y, frame)."""
     return dict(x=msg.pose.position.x, y=msg.pose.position.y, frame=msg.header.frame_id)
+
+
+def path_fields(msg: Any) -> dict:
+    """nav_msgs/Path -> keyword arguments of :meth:`Controller.set_path`: ``points`` (K, 2) and
+    ``frame`` (the path's ``header.frame_id``, else its first pose's)."""
+    pts = np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses], dtype=np.float64).reshape(-1, 2)
+    frame = msg.header.frame_id or (msg.poses[0].header.frame_id if len(msg.poses) else "")
+    return dict(points=pts, frame=frame)
 
 
 # ----------------------------------------------------------------------------- what the nodes publish
