@@ -204,7 +204,7 @@ def _ros_run(a):
 
     try:
         run_node(policy=a.policy, rate=a.rate, stale_s=a.stale, scan_yaw_offset=a.scan_yaw_offset,
-                 over_range_free=a.over_range_free)
+                 over_range_free=a.over_range_free, lookahead=a.lookahead, plan_on_map=a.plan_on_map)
     except ImportError as e:  # no rospy: say how to install it instead of a traceback
         raise SystemExit(f"expertnav: error: {e}") from None
     except KeyboardInterrupt as e:  # Ctrl-C, also while rospy waits for a master: say why, in one line
@@ -224,7 +224,8 @@ def _ros2_run(a):
 
     try:
         run_node(policy=a.policy, rate=a.rate, stale_s=a.stale, scan_yaw_offset=a.scan_yaw_offset,
-                 over_range_free=a.over_range_free, cmd_vel_stamped=a.cmd_vel_stamped, ros_args=a.ros_args)
+                 over_range_free=a.over_range_free, cmd_vel_stamped=a.cmd_vel_stamped, lookahead=a.lookahead,
+                 plan_on_map=a.plan_on_map, ros_args=a.ros_args)
     except ImportError as e:  # a checkpoint without torch: the message names the extra
         raise SystemExit(f"expertnav: error: {e}") from None
 
@@ -242,6 +243,16 @@ def _policy_args(s) -> None:
     s.add_argument("--run", default=None, metavar="RUN",
                    help="the policy: a run folder, a .pt checkpoint or an .onnx file")
     s.add_argument("--world", default="expert_hall", help="a bundled name or a world file")
+
+
+def _route_options(s, prefix: str) -> None:
+    """The ROS nodes' options for paths and map planning (``prefix``: ROS 1's private ``~``)."""
+    s.add_argument("--lookahead", type=float, default=None, metavar="M",
+                   help=f"m along a path to the waypoint handed to the policy; default: the {prefix}lookahead "
+                        "parameter, else 1.0")
+    s.add_argument("--plan-on-map", action="store_true", default=None,
+                   help=f"plan goals on the map topic's OccupancyGrid and follow the plan; default: the "
+                        f"{prefix}plan_on_map parameter, else false (docs/robot.md)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -424,7 +435,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(fn=_export)
 
     r = sub.add_parser("ros", help="ROS bridge").add_subparsers(dest="sub", required=True)
-    s = r.add_parser("run", help="ROS 1 node: /scan, /odom, /move_base_simple/goal -> /cmd_vel")
+    s = r.add_parser("run", help="ROS 1 node: /scan, /odom, /move_base_simple/goal or /plan -> /cmd_vel")
     s.add_argument("--policy", required=True)
     s.add_argument("--rate", type=float, default=10.0)
     s.add_argument("--stale", type=float, default=0.5, help="inputs older than this stop the robot, s")
@@ -434,13 +445,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--over-range-free", action="store_true", default=None,
                    help="finite ranges above range_max mean no return (10 m), not invalid; "
                         "default: the ~over_range_is_free parameter, else false")
+    _route_options(s, "~")
     s.set_defaults(fn=_ros_run)
 
     r = sub.add_parser("ros2", help="ROS 2 bridge (the ros2 extra)").add_subparsers(dest="sub", required=True)
-    s = r.add_parser("run", help="ROS 2 node: scan, odom, goal_pose -> cmd_vel; ROS arguments after --ros-args",
+    s = r.add_parser("run", help="ROS 2 node: scan, odom, goal_pose or plan -> cmd_vel; ROS arguments after --ros-args",
                      epilog="ROS 2 arguments go last: --ros-args -r scan:=/front/scan -p cmd_vel_stamped:=true "
                             "(parameters: rate, stale, scan_yaw_offset, over_range_is_free, cmd_vel_stamped, "
-                            "base_frame; docs/robot.md)")
+                            "base_frame, lookahead, plan_on_map, map_to_odom; docs/robot.md)")
     s.add_argument("--policy", required=True)
     s.add_argument("--rate", type=float, default=None, metavar="HZ", help="default: the rate parameter, else 10")
     s.add_argument("--stale", type=float, default=None, metavar="S",
@@ -454,6 +466,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--cmd-vel-stamped", action="store_true", default=None,
                    help="publish geometry_msgs/TwistStamped (Nav2's default since Jazzy) instead of Twist; "
                         "default: the cmd_vel_stamped parameter, else false")
+    _route_options(s, "")
     s.set_defaults(fn=_ros2_run)
     return p
 

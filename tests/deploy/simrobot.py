@@ -3,7 +3,7 @@
 Shared by tests/deploy/ros (ROS 1) and tests/deploy/ros2 (ROS 2); tests/deploy/conftest.py puts
 this folder on sys.path. Run as a script it plays the robot in a test's ROS graph::
 
-    python tests/deploy/simrobot.py --ros 2 --out result.json [--stamped] [--lidar-yaw PI]
+    python tests/deploy/simrobot.py --ros 2 --out result.json [--stamped] [--lidar-yaw PI] [--route path|map]
 
 **The robot.** A ``BatchSim`` with ``num_envs=1`` publishes its scan as a sensor_msgs/LaserScan
 (180 beams of 1 deg from -pi/2, no return as +inf; with ``--lidar-yaw Y`` as a lidar mounted at
@@ -16,6 +16,12 @@ move nothing) and ends when the simulator says goal, collision or truncation. Wh
 comes (before the goal, after it) the state is republished every 0.1 s, so the node's inputs stay
 fresh. The result (JSON): outcome, steps, poses after each step, the commands applied, what the
 node said on goal_reached and status, and the commands after the end.
+
+**Routes** (``--route``, in expert_hall from :data:`HALL_START` through a doorway to
+:data:`HALL_GOAL`): ``path`` sends the routes' plan (:func:`hall_plan`) as a nav_msgs/Path in
+``odom`` on the path topic instead of a goal; ``map`` publishes the world's occupancy grid on /map
+(latched, frame ``map``) and sends the goal in ``map``, for a node that plans itself. The
+reference is then :func:`controller_episode`: the same controller driving the simulator directly.
 
 **Timing.** A state that reaches the node after its next tick (> 100 ms of message latency, a
 loaded machine) makes that tick decide on the previous state, and that step differs from the
@@ -41,6 +47,8 @@ START = (1.5, 5.0, 0.0)
 GOAL = (5.5, 5.0)  # 4 m ahead, past a pillar just right of the straight line
 PILLAR = {"type": "circle", "name": "pillar", "center": [3.6, 4.5], "radius": 0.3}
 MAX_STEPS = 150  # 15 s of simulated time; the reference episode takes 6
+HALL_START = (2.0, 2.0, 0.0)  # in expert_hall's corridor
+HALL_GOAL = (4.7, 6.5)  # in the hall, through the doorway at x 4.0-5.4 of the corridor wall (y = 4)
 
 
 # ----------------------------------------------------------------------------- worlds
@@ -56,6 +64,26 @@ def pillar_world():
 
     return parse_world({"name": "pillar", "size": [12.0, 10.0], "boundary": {"thickness": 0.2},
                         "obstacles": [PILLAR]}, source="test:pillar")
+
+
+def hall_world():
+    from expertnav.core.worlds import load_world
+
+    return load_world("expert_hall")
+
+
+def hall_grid():
+    from expertnav.core.worlds import rasterize
+
+    return rasterize(hall_world())
+
+
+def hall_plan():
+    """The routes' plan (the robot nodes' planner) from HALL_START to HALL_GOAL: (K, 2)."""
+    from expertnav.core.planning import GlobalPlanner
+    from expertnav.deploy.ros.mapplan import ROBOT_PLANNER
+
+    return GlobalPlanner(hall_grid(), **ROBOT_PLANNER).plan(HALL_START, HALL_GOAL)
 
 
 # ----------------------------------------------------------------------------- policies
@@ -152,6 +180,42 @@ def reference_episode(policy, world=None, start=START, goal=GOAL, max_steps: int
     return {"outcome": outcome, "steps": len(poses), "poses": poses, "cmds": cmds}
 
 
+def controller_episode(policy, route: str, max_steps: int = MAX_STEPS) -> dict:
+    """The nodes' controller (``route`` 'path': following :func:`hall_plan`; 'map': planning on the
+    hall's grid) driving the simulator directly, one tick per step, as the lockstep robot does: the
+    reference of a route episode. Same keys as the robot's result."""
+    from expertnav.core.config import SimConfig
+    from expertnav.core.sim import BatchSim
+    from expertnav.deploy.ros.controller import Controller
+    from expertnav.deploy.ros.mapplan import MapPlanning
+
+    clock = [0.0]
+    mp = None
+    if route == "map":
+        mp = MapPlanning()
+        mp.set_map(hall_grid(), "map")
+    ctrl = Controller(policy, clock=lambda: clock[0], map_planning=mp)
+    if route == "path":
+        ctrl.set_path(hall_plan(), "odom")
+    else:
+        ctrl.set_goal(*HALL_GOAL, frame="map")
+    sim = BatchSim(hall_world(), 1, SimConfig(lidar_noise=0.0))
+    sim.reset(start=[HALL_START], goal=[HALL_GOAL])
+    poses, cmds, outcome = [], [], "timeout"
+    for _ in range(max_steps):
+        ctrl.update_scan(**scan_message_fields(sim.scan[0]))
+        ctrl.update_odom(*(float(x) for x in sim.pose[0]), frame="odom")
+        out = ctrl.step()
+        res = sim.step(np.array([[out.v, out.w]]))
+        clock[0] += 0.1
+        poses.append(res.pose[0].tolist())
+        cmds.append([out.v, out.w])
+        if res.goal[0] or res.collision[0] or res.truncated[0] or out.goal_reached:
+            outcome = "goal" if res.goal[0] or out.goal_reached else "collision" if res.collision[0] else "timeout"
+            break
+    return {"outcome": outcome, "steps": len(poses), "poses": poses, "cmds": cmds}
+
+
 def path_deviation(poses: list, ref_poses: list, start=START) -> float:
     """The largest distance (m) from a point of ``poses`` to the reference path (the polyline
     through ``start`` and ``ref_poses``)."""
@@ -190,7 +254,7 @@ PATH_TOL_M = 0.10
 STEPS_TOL = 2
 
 
-def compare(res: dict, ref: dict, decisions_on_other_states: int = 0) -> list[str]:
+def compare(res: dict, ref: dict, decisions_on_other_states: int = 0, start=START, goal=GOAL) -> list[str]:
     """What differs beyond the tolerance between a ROS episode ``res`` and the reference ``ref``
     (empty: the same episode): the outcome must be the same, the goal reached in ``ref['steps']
     +- STEPS_TOL`` steps with every pose within ``PATH_TOL_M`` of the reference path, and at most
@@ -210,7 +274,7 @@ def compare(res: dict, ref: dict, decisions_on_other_states: int = 0) -> list[st
         bad.append(f"outcome {res['outcome']} (reference {ref['outcome']})")
     if abs(res["steps"] - ref["steps"]) > STEPS_TOL:
         bad.append(f"{res['steps']} steps (reference {ref['steps']} +- {STEPS_TOL})")
-    dev = path_deviation(res["poses"], ref["poses"]) if res["poses"] else math.inf
+    dev = path_deviation(res["poses"], ref["poses"], start) if res["poses"] else math.inf
     if dev > PATH_TOL_M:
         bad.append(f"path {dev:.3f} m from the reference path (tolerance {PATH_TOL_M} m)")
     if decisions_on_other_states > max(1, res["steps"]) / 2:
@@ -218,8 +282,8 @@ def compare(res: dict, ref: dict, decisions_on_other_states: int = 0) -> list[st
                    "they were applied to")
     if res["poses"] and ref["outcome"] == "goal":
         end = res["poses"][-1]
-        if math.hypot(end[0] - GOAL[0], end[1] - GOAL[1]) >= 0.3:
-            bad.append(f"ends at {end[:2]}, not within 0.3 m of the goal {GOAL}")
+        if math.hypot(end[0] - goal[0], end[1] - goal[1]) >= 0.3:
+            bad.append(f"ends at {end[:2]}, not within 0.3 m of the goal {goal}")
     return bad
 
 
@@ -270,6 +334,9 @@ def _common_args(argv=None):
     ap.add_argument("--ros", choices=["1", "2"], required=True)
     ap.add_argument("--out", required=True)
     ap.add_argument("--world", choices=["pillar", "empty"], default="pillar")
+    ap.add_argument("--route", choices=["path", "map"], default=None,
+                    help="in expert_hall: send the plan as a nav_msgs/Path, or publish /map and a goal in 'map'")
+    ap.add_argument("--path-topic", default="/plan")
     ap.add_argument("--lidar-yaw", type=float, default=0.0)
     ap.add_argument("--stamped", action="store_true", help="ROS 2: cmd_vel is TwistStamped")
     ap.add_argument("--goal-topic", default=None)
@@ -278,6 +345,34 @@ def _common_args(argv=None):
     ap.add_argument("--timeout", type=float, default=60.0)
     ap.add_argument("--max-steps", type=int, default=MAX_STEPS)
     return ap.parse_args(argv)
+
+
+def _episode(a) -> Episode:
+    if a.route:
+        return Episode(hall_world(), HALL_START, HALL_GOAL, a.lidar_yaw, a.max_steps)
+    return Episode(pillar_world() if a.world == "pillar" else empty_world(), START, GOAL, a.lidar_yaw, a.max_steps)
+
+
+def _path_message(path_type, pose_type, points, frame: str):
+    """A nav_msgs/Path (either ROS's) through ``points`` (K, 2) in ``frame``."""
+    msg = path_type()
+    msg.header.frame_id = frame
+    for x, y in points:
+        p = pose_type()
+        p.header.frame_id = frame
+        p.pose.position.x, p.pose.position.y, p.pose.orientation.w = float(x), float(y), 1.0
+        msg.poses.append(p)
+    return msg
+
+
+def _fill_grid(msg, grid, frame: str) -> None:
+    """An OccupancyGrid message (either ROS's) from an expertnav grid (no rotation)."""
+    msg.header.frame_id = frame
+    h, w = grid.shape
+    msg.info.resolution, msg.info.width, msg.info.height = grid.resolution, w, h
+    msg.info.origin.position.x, msg.info.origin.position.y = grid.origin[0], grid.origin[1]
+    msg.info.origin.orientation.w = 1.0
+    msg.data = grid.data.ravel().tolist()
 
 
 def _loop(ep: Episode, publish, spin, state_flags: dict, timeout: float, quiet: float) -> None:
@@ -312,13 +407,28 @@ def robot_ros2(a) -> dict:
     node = rclpy.create_node("sim_robot", context=ctx)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
-    ep = Episode(pillar_world() if a.world == "pillar" else empty_world(), START, GOAL, a.lidar_yaw, a.max_steps)
+    ep = _episode(a)
     flags, said = {}, {"reached": [], "statuses": [], "reached_at_end": False}
     latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     pub_scan = node.create_publisher(LaserScan, "/scan", qos_profile_sensor_data)
     pub_odom = node.create_publisher(Odometry, "/odom", 10)  # reliable, as diff_drive_controller's
     pub_goal = node.create_publisher(PoseStamped, a.goal_topic or "/goal_pose", 1)
+    pub_path = pub_map = None
+    if a.route == "path":
+        from nav_msgs.msg import Path as PathMsg
+
+        pub_path = node.create_publisher(PathMsg, a.path_topic, 1)
+        path_msg = _path_message(PathMsg, PoseStamped, hall_plan(), "odom")
+    elif a.route == "map":
+        from nav_msgs.msg import OccupancyGrid
+
+        map_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)  # as map_server's
+        pub_map = node.create_publisher(OccupancyGrid, "/map", map_qos)
+        grid_msg = OccupancyGrid()
+        _fill_grid(grid_msg, hall_grid(), "map")
+        pub_map.publish(grid_msg)
 
     def on_cmd(m):
         t = m.twist if a.stamped else m
@@ -335,8 +445,8 @@ def robot_ros2(a) -> dict:
     node.create_subscription(String, "/expertnav/status", lambda m: said["statuses"].append(m.data), latched)
 
     g = PoseStamped()
-    g.header.frame_id = "odom"
-    g.pose.position.x, g.pose.position.y = GOAL
+    g.header.frame_id = "map" if a.route == "map" else "odom"
+    g.pose.position.x, g.pose.position.y = HALL_GOAL if a.route else GOAL
     g.pose.orientation.w = 1.0
 
     def publish():
@@ -354,12 +464,17 @@ def robot_ros2(a) -> dict:
         o.pose.pose.orientation.z, o.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
         pub_odom.publish(o)
         if not ep.started:  # until the node drives: a goal sent before it matched us would be lost
-            g.header.stamp = now
-            pub_goal.publish(g)
+            if pub_path is not None:
+                path_msg.header.stamp = now
+                pub_path.publish(path_msg)
+            else:
+                g.header.stamp = now
+                pub_goal.publish(g)
 
     end = time.monotonic() + a.timeout
     while time.monotonic() < end and not (pub_scan.get_subscription_count() and pub_odom.get_subscription_count()
-                                          and pub_goal.get_subscription_count()
+                                          and (pub_path or pub_goal).get_subscription_count()
+                                          and (pub_map is None or pub_map.get_subscription_count())
                                           and node.count_publishers("/cmd_vel")):
         ex.spin_once(timeout_sec=0.05)
     _loop(ep, publish, lambda dt: ex.spin_once(timeout_sec=dt), flags, max(1.0, end - time.monotonic()), a.quiet)
@@ -382,12 +497,25 @@ def robot_ros1(a) -> dict:
     from std_msgs.msg import Bool, String
 
     rospy.init_node("sim_robot", disable_signals=True)
-    ep = Episode(pillar_world() if a.world == "pillar" else empty_world(), START, GOAL, a.lidar_yaw, a.max_steps)
+    ep = _episode(a)
     flags, said = {}, {"reached": [], "statuses": [], "reached_at_end": False}
     inbox: "queue.Queue" = queue.Queue()  # rospy's callbacks run on their own threads: step the sim here
     pub_scan = rospy.Publisher("/scan", LaserScan, queue_size=1)
     pub_odom = rospy.Publisher("/odom", Odometry, queue_size=1)
     pub_goal = rospy.Publisher(a.goal_topic or "/move_base_simple/goal", PoseStamped, queue_size=1, latch=True)
+    pub_path = pub_map = None
+    if a.route == "path":
+        from nav_msgs.msg import Path as PathMsg
+
+        pub_path = rospy.Publisher(a.path_topic, PathMsg, queue_size=1, latch=True)
+        path_msg = _path_message(PathMsg, PoseStamped, hall_plan(), "odom")
+    elif a.route == "map":
+        from nav_msgs.msg import OccupancyGrid
+
+        pub_map = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)  # as map_server's
+        grid_msg = OccupancyGrid()
+        _fill_grid(grid_msg, hall_grid(), "map")
+        pub_map.publish(grid_msg)
     sub_cmd = rospy.Subscriber("/cmd_vel", Twist, lambda m: inbox.put(("cmd", m)), queue_size=10)
     rospy.Subscriber("/expertnav/goal_reached", Bool, lambda m: inbox.put(("reached", m)), queue_size=10)
     rospy.Subscriber("/expertnav/status", String, lambda m: inbox.put(("status", m)), queue_size=10)
@@ -407,8 +535,8 @@ def robot_ros1(a) -> dict:
             said["statuses"].append(m.data)
 
     g = PoseStamped()
-    g.header.frame_id = "odom"
-    g.pose.position.x, g.pose.position.y = GOAL
+    g.header.frame_id = "map" if a.route == "map" else "odom"
+    g.pose.position.x, g.pose.position.y = HALL_GOAL if a.route else GOAL
     g.pose.orientation.w = 1.0
 
     def publish():
@@ -426,12 +554,18 @@ def robot_ros1(a) -> dict:
         o.pose.pose.orientation.z, o.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
         pub_odom.publish(o)
         if not ep.started:
-            g.header.stamp = now
-            pub_goal.publish(g)
+            if pub_path is not None:
+                path_msg.header.stamp = now
+                pub_path.publish(path_msg)
+            else:
+                g.header.stamp = now
+                pub_goal.publish(g)
 
     end = time.monotonic() + a.timeout
     while time.monotonic() < end and not (pub_scan.get_num_connections() and pub_odom.get_num_connections()
-                                          and pub_goal.get_num_connections() and sub_cmd.get_num_connections()):
+                                          and (pub_path or pub_goal).get_num_connections()
+                                          and (pub_map is None or pub_map.get_num_connections())
+                                          and sub_cmd.get_num_connections()):
         time.sleep(0.05)
     _loop(ep, publish, spin, flags, max(1.0, end - time.monotonic()), a.quiet)
     out = ep.result(**said)

@@ -346,6 +346,26 @@ def check_node_options(rate: float, stale_s: float) -> None:
                       "commands assume that step", stacklevel=3)
 
 
+def check_lookahead(lookahead: Any) -> float:
+    """The waypoint's distance along a path (m) as a float; ValueError unless finite and >= 0."""
+    d = float(lookahead)
+    if not (math.isfinite(d) and d >= 0):
+        raise ValueError(f"lookahead must be a distance >= 0 m, got {lookahead}")
+    return d
+
+
+def parse_map_to_odom(value: Any) -> tuple[float, float, float]:
+    """``map_to_odom`` as three floats (x, y m, yaw rad: the odometry frame's origin in the map
+    frame); ValueError naming it otherwise."""
+    try:
+        v = tuple(float(x) for x in value)
+    except (TypeError, ValueError):
+        v = ()
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise ValueError(f"map_to_odom must be three finite numbers [x, y, yaw] (m, m, rad), got {value!r}")
+    return v
+
+
 def check_scan_yaw_offset(yaw: Any) -> float:
     """The lidar's heading in the robot frame as a float (rad); ValueError unless finite."""
     y = float(yaw)

@@ -48,17 +48,6 @@ class MapToOdom:
     y: float = 0.0
     yaw: float = 0.0
 
-    @classmethod
-    def parse(cls, value: Any) -> "MapToOdom":
-        """From three numbers [x, y, yaw]; ValueError naming ``map_to_odom`` otherwise."""
-        try:
-            v = [float(x) for x in value]
-        except (TypeError, ValueError):
-            v = []
-        if len(v) != 3 or not all(math.isfinite(x) for x in v):
-            raise ValueError(f"map_to_odom must be three finite numbers [x, y, yaw] (m, m, rad), got {value!r}")
-        return cls(*v)
-
     def pose_to_map(self, pose) -> np.ndarray:
         """An odometry-frame pose [x, y, yaw] in the map frame (3,)."""
         x, y, yaw = (float(v) for v in pose)
@@ -95,9 +84,10 @@ class MapPlanning:
     """The latest map, its planner and the offset to the odometry frame (module docstring).
     ``lookahead``: m, the waypoint's distance along the plan. :meth:`set_map` may come from any thread."""
 
-    def __init__(self, map_to_odom: MapToOdom = MapToOdom(), lookahead: float = 1.0,
+    def __init__(self, map_to_odom: MapToOdom | tuple = MapToOdom(), lookahead: float = 1.0,
                  planner_kw: Optional[dict] = None) -> None:
-        self.map_to_odom, self.lookahead = map_to_odom, float(lookahead)
+        self.map_to_odom = map_to_odom if isinstance(map_to_odom, MapToOdom) else MapToOdom(*map_to_odom)
+        self.lookahead = float(lookahead)
         self.planner_kw = dict(ROBOT_PLANNER if planner_kw is None else planner_kw)
         self.rules = FollowRules(lookahead=self.lookahead)
         self.planner: Optional[GlobalPlanner] = None

@@ -7,6 +7,9 @@ checkpoint or a run folder) calls :func:`run_node`. Topics (private parameters r
 ``~scan_topic``            ``/scan``                     sensor_msgs/LaserScan, in
 ``~odom_topic``            ``/odom``                     nav_msgs/Odometry, in
 ``~goal_topic``            ``/move_base_simple/goal``    geometry_msgs/PoseStamped, in
+``~path_topic``            ``/plan``                     nav_msgs/Path, in (a path to follow; move_base's
+                                                         global plan: ``/move_base/NavfnROS/plan``)
+``~map_topic``             ``/map``                      nav_msgs/OccupancyGrid, in (``~plan_on_map``)
 ``~cmd_topic``             ``/cmd_vel``                  geometry_msgs/Twist, out at ``rate`` Hz (*)
 ``~goal_reached_topic``    ``/expertnav/goal_reached``   std_msgs/Bool, out every tick (latched)
 ``~status_topic``          ``/expertnav/status``         std_msgs/String, out on change (latched)
@@ -18,7 +21,11 @@ again, so that teleop can take over while the node is idle, stale or refused.
 The scan frame is taken as the robot's base frame, turned by ``~scan_yaw_offset`` (rad, default
 0; pi for a lidar facing backwards), and the goal must be in the odometry frame (no tf lookups).
 ``~over_range_is_free`` (default false) reads finite ranges above ``range_max`` as no return
-instead of invalid (see :mod:`expertnav.deploy.runtime`). The command is zero when inputs are stale
+instead of invalid (see :mod:`expertnav.deploy.runtime`). A path must be in the odometry frame;
+the policy is handed the point ``~lookahead`` m (1.0) along it (:mod:`expertnav.deploy.pathfollow`).
+With ``~plan_on_map`` (default false) goals are planned on the map and the plan followed, the
+odometry frame placed in the map's by ``~map_to_odom`` ([x, y, yaw], default [0, 0, 0];
+:mod:`expertnav.deploy.ros.mapplan`). The command is zero when inputs are stale
 (older than ``stale_s``), when there is no goal or it is reached, when an obstacle is closer than
 the collision threshold, and when the runtime refuses the inputs; see
 :mod:`expertnav.deploy.ros.controller`. On shutdown (Ctrl-C, SIGTERM, rosnode kill) a zero Twist is sent.
@@ -35,8 +42,9 @@ from typing import Any, Optional
 
 # the conversions and the stop gate live in controller.py (shared with the ROS 2 node); re-exported here
 from expertnav.deploy.ros.controller import (STOP_HOLD_S, ControlOutput, Controller, NodeLoop,  # noqa: F401
-                                             StopGate, check_node_options, check_scan_yaw_offset, goal_fields,
-                                             odom_fields, scan_fields, yaw_from_quaternion)
+                                             StopGate, check_lookahead, check_node_options, check_scan_yaw_offset,
+                                             goal_fields, odom_fields, parse_map_to_odom, path_fields, scan_fields,
+                                             yaw_from_quaternion)
 
 
 def _master_uri() -> str:
@@ -65,12 +73,14 @@ def _init_node(rospy: Any, node_name: str) -> None:
 
 
 def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: str = "expertnav",
-             scan_yaw_offset: Optional[float] = None, over_range_free: Optional[bool] = None) -> None:
+             scan_yaw_offset: Optional[float] = None, over_range_free: Optional[bool] = None,
+             lookahead: Optional[float] = None, plan_on_map: Optional[bool] = None) -> None:
     """Run the node until ROS shuts down. ``policy``: a path (:func:`expertnav.deploy.policies.load_policy`:
     an ``.onnx`` file, or a checkpoint / run folder where torch is installed) or a
     :class:`expertnav.deploy.runtime.Policy`.
     ``scan_yaw_offset`` (rad) / ``over_range_free``: None reads the private parameters
-    ``~scan_yaw_offset`` (default 0) / ``~over_range_is_free`` (default false).
+    ``~scan_yaw_offset`` (default 0) / ``~over_range_is_free`` (default false); so do ``lookahead``
+    (``~lookahead``, 1.0 m) and ``plan_on_map`` (``~plan_on_map``, false).
 
     With no master it waits for one; Ctrl-C then raises ``rospy.ROSInterruptException`` (a
     KeyboardInterrupt) naming the master URI (see :func:`_init_node`). A ``rate`` other than the
@@ -82,9 +92,11 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
     check_node_options(rate, stale_s)
     if scan_yaw_offset is not None:
         check_scan_yaw_offset(scan_yaw_offset)
+    if lookahead is not None:
+        check_lookahead(lookahead)
     rospy = import_rospy()
     from geometry_msgs.msg import PoseStamped, Twist
-    from nav_msgs.msg import Odometry
+    from nav_msgs.msg import OccupancyGrid, Odometry, Path
     from sensor_msgs.msg import LaserScan
     from std_msgs.msg import Bool, String
 
@@ -92,12 +104,26 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
     _init_node(rospy, node_name)
     name = {k: rospy.get_param(f"~{k}_topic", d) for k, d in (
         ("scan", "/scan"), ("odom", "/odom"), ("goal", "/move_base_simple/goal"), ("cmd", "/cmd_vel"),
+        ("path", "/plan"), ("map", "/map"),
         ("goal_reached", "/expertnav/goal_reached"), ("status", "/expertnav/status"))}
     yaw_offset = check_scan_yaw_offset(rospy.get_param("~scan_yaw_offset", 0.0) if scan_yaw_offset is None
                                        else scan_yaw_offset)
     if over_range_free is None:
         over_range_free = bool(rospy.get_param("~over_range_is_free", False))
-    ctrl = Controller(pol, stale_s=stale_s, over_range_free=over_range_free)
+    try:
+        lookahead = check_lookahead(rospy.get_param("~lookahead", 1.0) if lookahead is None else lookahead)
+        map_to_odom = parse_map_to_odom(rospy.get_param("~map_to_odom", [0.0, 0.0, 0.0]))
+    except ValueError as e:
+        raise ValueError(f"ROS parameter ~{e}") from None
+    if plan_on_map is None:
+        plan_on_map = bool(rospy.get_param("~plan_on_map", False))
+    planning = None
+    if plan_on_map:
+        from expertnav.deploy.ros.mapplan import MapPlanning  # the planner: scikit-image (train extra)
+
+        planning = MapPlanning(map_to_odom, lookahead=lookahead)
+    ctrl = Controller(pol, stale_s=stale_s, over_range_free=over_range_free, lookahead=lookahead,
+                      map_planning=planning)
     rospy.loginfo("expertnav: scan yaw offset %.4f rad, over-range readings %s", yaw_offset,
                   "free (no return)" if over_range_free else "invalid")
 
@@ -129,7 +155,37 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
 
     rospy.Subscriber(name["scan"], LaserScan, on_scan, queue_size=1)
     rospy.Subscriber(name["odom"], Odometry, on_odom, queue_size=1)
+    def on_path(msg):
+        f = path_fields(msg)
+        try:
+            ctrl.set_path(**f)
+        except ValueError as e:  # NaN in a pose: keep nothing of it (the robot stops: no goal)
+            ctrl.clear_goal()
+            rospy.logwarn(f"expertnav: path refused: {e}")
+            return
+        n = len(f["points"])
+        rospy.loginfo("expertnav: new path of %d poses in frame %r%s", n, f["frame"],
+                      f" to ({f['points'][-1, 0]:.2f}, {f['points'][-1, 1]:.2f})" if n else ": empty, stopping")
+
+    def on_map(msg):  # rospy runs each subscription's callbacks on its own thread: the timer does not wait
+        from expertnav.deploy.ros.mapplan import grid_from_message
+
+        try:
+            grid = grid_from_message(msg)
+        except ValueError as e:
+            rospy.logwarn(f"expertnav: map refused: {e}")
+            return
+        rospy.loginfo("expertnav: map %d x %d cells at %g m in frame %r", grid.shape[1], grid.shape[0],
+                      grid.resolution, msg.header.frame_id)
+        planning.set_map(grid, msg.header.frame_id)
+
     rospy.Subscriber(name["goal"], PoseStamped, on_goal, queue_size=1)
+    rospy.Subscriber(name["path"], Path, on_path, queue_size=1)
+    if planning is not None:
+        rospy.Subscriber(name["map"], OccupancyGrid, on_map, queue_size=1)
+    rospy.loginfo("expertnav: paths on %s in the odometry frame, waypoint %g m ahead; %s", name["path"], lookahead,
+                  f"goals planned on {name['map']} (map_to_odom {map_to_odom})" if planning is not None
+                  else "goals driven to straight (~plan_on_map false)")
     rospy.loginfo("expertnav: policy %s (%s), %.1f Hz, stale after %.2f s", pol.path, pol.backend, rate, stale_s)
 
     loop = NodeLoop(ctrl, rate)

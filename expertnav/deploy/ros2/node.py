@@ -9,6 +9,8 @@ conventions. Topic names are relative (remap them: ``--ros-args -r scan:=/front/
 ``scan``          sensor_msgs/LaserScan, in                  sensor-data QoS (best effort, depth 5)
 ``odom``          nav_msgs/Odometry, in                      sensor-data QoS
 ``goal_pose``     geometry_msgs/PoseStamped, in              reliable, volatile, depth 1 (RViz2, Nav2)
+``plan``          nav_msgs/Path, in (a path to follow)       reliable, volatile, depth 1 (Nav2's planner)
+``map``           nav_msgs/OccupancyGrid, in (``plan_on_map``) reliable, transient local, depth 1 (map_server)
 ``cmd_vel``       geometry_msgs/Twist or TwistStamped, out   reliable, volatile, depth 1; at ``rate`` (*)
 ``~/goal_reached`` std_msgs/Bool, out every tick             reliable, transient local (latched)
 ``~/status``      std_msgs/String, out on change             reliable, transient local (latched)
@@ -22,7 +24,10 @@ Parameters (:data:`PARAMETERS`; read only: set them at start with ``-p name:=val
 ``--params-file``; the CLI's options, when given, override them): ``rate`` (Hz, 10), ``stale``
 (s, 0.5), ``scan_yaw_offset`` (rad, 0), ``over_range_is_free`` (false), ``cmd_vel_stamped``
 (false: Twist; true: TwistStamped, Nav2's default since Jazzy), ``base_frame`` (``base_link``:
-the TwistStamped's ``frame_id``).
+the TwistStamped's ``frame_id``), ``lookahead`` (m, 1.0: the waypoint's distance along a path),
+``plan_on_map`` (false: a goal is driven to straight; true: planned on ``map``) and
+``map_to_odom`` ([x, y, yaw] of the odometry frame in the map frame, [0, 0, 0]; see
+:mod:`expertnav.deploy.ros.mapplan`).
 
 Shutdown: rclpy's own SIGINT handler shuts the context down *before* any on_shutdown callback
 runs, and a publisher of a shut-down context cannot publish, so a zero sent then never leaves.
@@ -40,7 +45,7 @@ import warnings
 from typing import Any, Optional, Sequence
 
 from expertnav.deploy.ros.controller import (Controller, NodeLoop, check_node_options, check_scan_yaw_offset,
-                                             goal_fields, odom_fields, scan_fields)
+                                             goal_fields, odom_fields, path_fields, scan_fields)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,8 +64,11 @@ PARAMETERS = (
     Param("cmd_vel_stamped", False, "publish cmd_vel as geometry_msgs/TwistStamped (Nav2's default since Jazzy) "
                                     "instead of Twist"),
     Param("base_frame", "base_link", "frame_id of TwistStamped commands (the robot's base frame)"),
+    Param("lookahead", 1.0, "m along the path (plan, or the node's own plan on map) to the policy's waypoint"),
+    Param("plan_on_map", False, "plan goals on the map topic's OccupancyGrid and follow the plan"),
+    Param("map_to_odom", [0.0, 0.0, 0.0], "the odometry frame's origin in the map frame: x, y (m), yaw (rad)"),
 )
-_NUMERIC = {"rate", "stale", "scan_yaw_offset"}
+_NUMERIC = {"rate", "stale", "scan_yaw_offset", "lookahead"}
 SHUTDOWN_ACK_S = 1.0  #: how long the zero command on shutdown waits for reliable subscribers' acks
 
 
@@ -72,7 +80,7 @@ def _qos():
     cmd = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    return qos_profile_sensor_data, goal, cmd, latched
+    return qos_profile_sensor_data, goal, cmd, latched  # a path: goal's QoS; the map: latched
 
 
 class ExpertnavNode:
@@ -84,7 +92,7 @@ class ExpertnavNode:
     def __init__(self, policy: Any, *, context: Any, node_name: str = "expertnav",
                  overrides: Optional[dict] = None) -> None:
         from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
-        from nav_msgs.msg import Odometry
+        from nav_msgs.msg import OccupancyGrid, Odometry, Path
         from rclpy.node import Node
         from rclpy.parameter import Parameter
         from sensor_msgs.msg import LaserScan
@@ -110,7 +118,13 @@ class ExpertnavNode:
                                                                par["base_frame"])
 
         self.policy = policy
-        self.ctrl = Controller(policy, stale_s=self.stale, over_range_free=self.over_range_free)
+        self.map_planning = None
+        if par["plan_on_map"]:
+            from expertnav.deploy.ros.mapplan import MapPlanning  # the planner: scikit-image (train extra)
+
+            self.map_planning = MapPlanning(par["map_to_odom"], lookahead=par["lookahead"])
+        self.ctrl = Controller(policy, stale_s=self.stale, over_range_free=self.over_range_free,
+                               lookahead=par["lookahead"], map_planning=self.map_planning)
         self.loop = NodeLoop(self.ctrl, self.rate)
         sensor, goal_qos, cmd_qos, latched = _qos()
         self.cmd_type = TwistStamped if self.stamped else Twist
@@ -120,6 +134,9 @@ class ExpertnavNode:
         node.create_subscription(LaserScan, "scan", self._on_scan, sensor)
         node.create_subscription(Odometry, "odom", self._on_odom, sensor)
         node.create_subscription(PoseStamped, "goal_pose", self._on_goal, goal_qos)
+        node.create_subscription(Path, "plan", self._on_path, goal_qos)
+        if self.map_planning is not None:
+            node.create_subscription(OccupancyGrid, "map", self._on_map, latched)
         self._ticks = 0
         self._warned_types: set[str] = set()
         self.timer = node.create_timer(1.0 / self.rate, self.tick)
@@ -128,6 +145,10 @@ class ExpertnavNode:
         log.info(f"scan yaw offset {self.scan_yaw_offset:.4f} rad, over-range readings "
                  f"{'free (no return)' if self.over_range_free else 'invalid'}; {self.pub_cmd.topic_name} as "
                  f"{'TwistStamped (frame ' + repr(self.base_frame) + ')' if self.stamped else 'Twist'}")
+        log.info(f"paths on {node.resolve_topic_name('plan')} in the odometry frame, waypoint {par['lookahead']:g} m "
+                 "ahead; " + (f"goals planned on {node.resolve_topic_name('map')} (map_to_odom "
+                              f"{par['map_to_odom']})" if self.map_planning is not None
+                              else "goals driven to straight (plan_on_map false)"))
 
     @staticmethod
     def _declare(node) -> dict:
@@ -136,16 +157,23 @@ class ExpertnavNode:
         from rcl_interfaces.msg import ParameterDescriptor
         from rclpy.exceptions import ParameterException
 
+        from expertnav.deploy.ros.controller import check_lookahead, parse_map_to_odom
+
         par = {}
         for p in PARAMETERS:
             numeric = p.name in _NUMERIC
             try:
                 node.declare_parameter(p.name, p.default, ParameterDescriptor(
-                    description=p.description, read_only=True, dynamic_typing=numeric))
+                    description=p.description, read_only=True, dynamic_typing=numeric or p.name == "map_to_odom"))
             except ParameterException as e:  # a value of another type than the default's
                 kind = "true or false" if isinstance(p.default, bool) else "a string"
                 raise ValueError(f"ROS 2 parameter {p.name} must be {kind} ({e})") from None
             v = node.get_parameter(p.name).value
+            if p.name == "map_to_odom":
+                try:
+                    v = parse_map_to_odom(v)
+                except ValueError as e:
+                    raise ValueError(f"ROS 2 parameter {e}") from None
             if numeric and (isinstance(v, bool) or not isinstance(v, (int, float))):
                 raise ValueError(f"ROS 2 parameter {p.name} must be a number, got {v!r}")
             par[p.name] = float(v) if numeric else v
@@ -154,6 +182,7 @@ class ExpertnavNode:
             try:
                 check_node_options(par["rate"], par["stale"])
                 check_scan_yaw_offset(par["scan_yaw_offset"])
+                check_lookahead(par["lookahead"])
             except ValueError as e:
                 raise ValueError(f"ROS 2 parameter {e}") from None
         par["_warnings"] = [str(w.message) for w in warned]
@@ -173,6 +202,34 @@ class ExpertnavNode:
         g = goal_fields(msg)
         self.ctrl.set_goal(**g)
         self.node.get_logger().info(f"new goal ({g['x']:.2f}, {g['y']:.2f}) in frame {g['frame']!r}")
+
+    def _on_path(self, msg) -> None:
+        f = path_fields(msg)
+        try:
+            self.ctrl.set_path(**f)
+        except ValueError as e:  # NaN in a pose: keep nothing of it (the robot stops: no goal)
+            self.ctrl.clear_goal()
+            self.node.get_logger().warning(f"path refused: {e}")
+            return
+        n = len(f["points"])
+        self.node.get_logger().info(f"new path of {n} poses in frame {f['frame']!r}"
+                                    + (f" to ({f['points'][-1, 0]:.2f}, {f['points'][-1, 1]:.2f})" if n else
+                                       ": empty, stopping"))
+
+    def _on_map(self, msg) -> None:
+        """Convert here; the planner's costs (a clearance transform of the whole map) in a thread,
+        so that the control timer does not wait for them."""
+        from expertnav.deploy.ros.mapplan import grid_from_message
+
+        try:
+            grid = grid_from_message(msg)
+        except ValueError as e:
+            self.node.get_logger().warning(f"map refused: {e}")
+            return
+        frame = msg.header.frame_id
+        h, w = grid.shape
+        self.node.get_logger().info(f"map {w} x {h} cells at {grid.resolution:g} m in frame {frame!r}")
+        threading.Thread(target=self.map_planning.set_map, args=(grid, frame), daemon=True).start()
 
     # ------------------------------------------------------------------ outputs
     def command(self, v: float, w: float):
@@ -250,14 +307,15 @@ class _Signals:
 
 def run_node(policy: Any, *, rate: Optional[float] = None, stale_s: Optional[float] = None,
              scan_yaw_offset: Optional[float] = None, over_range_free: Optional[bool] = None,
-             cmd_vel_stamped: Optional[bool] = None, node_name: str = "expertnav",
+             cmd_vel_stamped: Optional[bool] = None, lookahead: Optional[float] = None,
+             plan_on_map: Optional[bool] = None, node_name: str = "expertnav",
              ros_args: Sequence[str] = (), stop_event: Optional[threading.Event] = None) -> None:
     """Run the node until SIGINT / SIGTERM (or ``stop_event``), then stop the robot and return.
 
     ``policy``: a path (:func:`expertnav.deploy.policies.load_policy`: an ``.onnx`` file, or a
     checkpoint / run folder where torch is installed) or a :class:`expertnav.deploy.runtime.Policy`.
     The keyword options, when not None, override the parameters of the same meaning (``stale_s``:
-    ``stale``, ``over_range_free``: ``over_range_is_free``). ``ros_args``: ROS arguments
+    ``stale``, ``over_range_free``: ``over_range_is_free``; ``lookahead``, ``plan_on_map``). ``ros_args``: ROS arguments
     (``--ros-args -r scan:=/lidar -p rate:=10.0 ...``), as after ``expertnav ros2 run ...``."""
     from expertnav.deploy.policies import load_policy
     from expertnav.deploy.ros2 import import_rclpy
@@ -275,7 +333,8 @@ def run_node(policy: Any, *, rate: Optional[float] = None, stale_s: Optional[flo
     pol = policy if isinstance(policy, Policy) else load_policy(policy)  # .onnx: no torch
     overrides = {"rate": None if rate is None else float(rate), "stale": None if stale_s is None else float(stale_s),
                  "scan_yaw_offset": None if scan_yaw_offset is None else float(scan_yaw_offset),
-                 "over_range_is_free": over_range_free, "cmd_vel_stamped": cmd_vel_stamped}
+                 "over_range_is_free": over_range_free, "cmd_vel_stamped": cmd_vel_stamped,
+                 "lookahead": None if lookahead is None else float(lookahead), "plan_on_map": plan_on_map}
     with _Signals() as sig:
         context = Context()
         rclpy.init(args=["expertnav", *ros_args], context=context,

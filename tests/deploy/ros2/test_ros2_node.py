@@ -100,6 +100,46 @@ def test_closed_loop_matches_the_simulator(ros2_env, policies, case, tmp_path):
     assert rc == 0, _logs(node_log)
 
 
+ROUTES = {
+    # Nav2's planner's topic: a nav_msgs/Path in odom, followed to its end
+    "path-on-plan": dict(robot=["--route", "path"], node=[]),
+    # the node plans itself on /map (latched, as map_server's) for a goal given in the map frame
+    "plan-on-map": dict(robot=["--route", "map"], node=["--plan-on-map"]),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", list(ROUTES))
+def test_route_closed_loop_drives_the_path_to_its_end(ros2_env, policies, case, tmp_path):
+    """expert_hall, from the corridor through a doorway into the hall: the node follows the plan
+    (given, or its own on /map) as the same controller driving the simulator directly does
+    (simrobot.controller_episode): the same outcome, the path within 0.10 m, the end within 2 steps."""
+    c = ROUTES[case]
+    from expertnav.deploy.policies import load_policy
+
+    route = c["robot"][1]
+    ref = sr.controller_episode(load_policy(policies["onnx"]), route)
+    assert ref["outcome"] == "goal", ref["outcome"]
+    node_log, robot_log, out = tmp_path / "node.log", tmp_path / "robot.log", tmp_path / "robot.json"
+    node = _node(ros2_env, policies["onnx"], node_log, *c["node"])
+    try:
+        robot = subprocess.run([sys.executable, str(REPO / "tests/deploy/simrobot.py"), "--ros", "2", "--out", str(out),
+                                "--timeout", "45", *c["robot"]], env=ros2_env, cwd=REPO, stdout=open(robot_log, "w"),
+                               stderr=subprocess.STDOUT, timeout=TIMEOUT)
+        assert robot.returncode == 0 and out.is_file(), _logs(robot_log, node_log)
+        assert node.poll() is None, _logs(node_log)
+    finally:
+        rc = _stop(node)
+    res = json.loads(out.read_text())
+    bad = sr.compare(res, ref, 0, start=sr.HALL_START, goal=sr.HALL_GOAL)
+    assert not bad, (bad, _logs(node_log))
+    assert max(p[1] for p in res["poses"]) > 5.0  # through the doorway, into the hall
+    assert res["reached_at_end"] and any(s.startswith("goal reached") for s in res["statuses"]), res["statuses"]
+    assert any("m left, waypoint" in s for s in res["statuses"]), res["statuses"]
+    assert res["after"] and all(v == w == 0.0 for v, w in res["after"]) and 8 <= len(res["after"]) <= 12, res["after"]
+    assert rc == 0, _logs(node_log)
+
+
 # ----------------------------------------------------------------------------- an rclpy client
 class Client:
     """A plain rclpy node in this process: publishes scan, odometry and a goal, records /cmd_vel."""
