@@ -400,6 +400,47 @@ def test_ros1_closed_loop_matches_the_simulator(tmp_path):
     assert res["after"] and all(v == w == 0.0 for v, w in res["after"]) and 8 <= len(res["after"]) <= 12, res["after"]
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("route", ["path", "map"])
+def test_ros1_route_closed_loop_drives_the_path_to_its_end(tmp_path, route):
+    """Over a real rosmaster: a nav_msgs/Path on /plan (as move_base's global planner would send
+    it, in odom), or the node's own plan on a latched /map with ``--plan-on-map``, driven from
+    expert_hall's corridor through a doorway as the controller drives the simulator directly."""
+    pytest.importorskip("onnxruntime")
+    onnx = simrobot.save_policy(simrobot.avoiding_actor(), tmp_path / "avoid")
+    pol = load_policy(onnx)
+    ref = simrobot.controller_episode(pol, route)
+    assert ref["outcome"] == "goal", ref["outcome"]
+    env, port, logs, master = _ros_session(tmp_path, "robot")
+    node = None
+    try:
+        _wait_port(port, master)
+        node = subprocess.Popen([sys.executable, "-m", "expertnav.cli", "ros", "run", "--policy", str(onnx),
+                                 *(["--plan-on-map"] if route == "map" else [])],
+                                env=env, cwd=REPO, stdout=logs["node"], stderr=subprocess.STDOUT)
+        out = tmp_path / "robot.json"
+        robot = subprocess.run([sys.executable, str(REPO / "tests/deploy/simrobot.py"), "--ros", "1", "--out", str(out),
+                                "--timeout", "45", "--route", route], env=env, cwd=REPO, stdout=logs["robot"],
+                               stderr=subprocess.STDOUT, timeout=75)
+        for f in logs.values():
+            f.flush()
+        text = "\n".join(f"--- {k}\n{(tmp_path / f'{k}.log').read_text()[-3000:]}" for k in ("robot", "node"))
+        assert robot.returncode == 0 and out.is_file(), text
+        assert node.poll() is None, text
+    finally:
+        if node is not None:
+            _stop(node)
+        _stop(master)
+        for f in logs.values():
+            f.close()
+    res = json.loads(out.read_text())
+    bad = simrobot.compare(res, ref, 0, start=simrobot.HALL_START, goal=simrobot.HALL_GOAL)
+    assert not bad, (bad, text)
+    assert max(p[1] for p in res["poses"]) > 5.0  # through the doorway, into the hall
+    assert res["reached_at_end"] and any(s.startswith("goal reached") for s in res["statuses"]), res["statuses"]
+    assert res["after"] and all(v == w == 0.0 for v, w in res["after"]) and 8 <= len(res["after"]) <= 12, res["after"]
+
+
 def _ros_ready() -> str:
     # checked in a child process, so that this one's sys.path stays as it is
     probe = "import sys; from expertnav.deploy.ros import ros_available; sys.exit(0 if ros_available() else 1)"
