@@ -240,8 +240,11 @@ def _split_ros_args(argv: list[str]) -> tuple[list[str], list[str]]:
 
 # ----------------------------------------------------------------------------- parser
 def _policy_args(s) -> None:
-    s.add_argument("--run", default=None, metavar="RUN",
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--run", default=None, metavar="RUN",
                    help="the policy: a run folder, a .pt checkpoint or an .onnx file")
+    g.add_argument("--policy", default=None, metavar="FILE|pretrained", dest="run",
+                   help="the same as --run; 'pretrained': the policy shipped with expertnav")
     s.add_argument("--world", default="expert_hall", help="a bundled name or a world file")
 
 
@@ -436,7 +439,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("ros", help="ROS bridge").add_subparsers(dest="sub", required=True)
     s = r.add_parser("run", help="ROS 1 node: /scan, /odom, /move_base_simple/goal or /plan -> /cmd_vel")
-    s.add_argument("--policy", required=True)
+    s.add_argument("--policy", required=True, metavar="FILE|pretrained",
+                   help="an .onnx file, 'pretrained' (shipped with expertnav), a .pt checkpoint or a run folder")
     s.add_argument("--rate", type=float, default=10.0)
     s.add_argument("--stale", type=float, default=0.5, help="inputs older than this stop the robot, s")
     s.add_argument("--scan-yaw-offset", type=float, default=None, metavar="RAD",
@@ -453,7 +457,8 @@ def build_parser() -> argparse.ArgumentParser:
                      epilog="ROS 2 arguments go last: --ros-args -r scan:=/front/scan -p cmd_vel_stamped:=true "
                             "(parameters: rate, stale, scan_yaw_offset, over_range_is_free, cmd_vel_stamped, "
                             "base_frame, lookahead, plan_on_map, map_to_odom; docs/robot.md)")
-    s.add_argument("--policy", required=True)
+    s.add_argument("--policy", required=True, metavar="FILE|pretrained",
+                   help="an .onnx file, 'pretrained' (shipped with expertnav), a .pt checkpoint or a run folder")
     s.add_argument("--rate", type=float, default=None, metavar="HZ", help="default: the rate parameter, else 10")
     s.add_argument("--stale", type=float, default=None, metavar="S",
                    help="inputs older than this stop the robot, s; default: the stale parameter, else 0.5")

@@ -20,6 +20,9 @@ OPSET = 17
 INPUT_NAME = "obs"
 OUTPUT_NAMES = ("action", "cmd")
 SIDECAR_SCHEMA = "expertnav-onnx-sidecar/1"
+#: what a shipped policy's sidecar says of where it came from, besides its ``config``
+#: (:func:`add_provenance`): the commit it was trained at and its measured success
+PROVENANCE_KEYS = ("commit", "success")
 
 
 def sidecar_path(onnx_path: str | os.PathLike) -> Path:
@@ -145,3 +148,25 @@ def jsonable(o: Any) -> Any:
     if o is None or isinstance(o, (bool, int, float, str)):
         return o
     return str(o)
+
+
+def add_provenance(onnx_path: str | os.PathLike, commit: str, success: dict, note: str = "") -> Path:
+    """Record where an exported policy came from in its sidecar, as a policy shipped with the
+    package needs (``expertnav/deploy/pretrained/``): ``provenance = {commit, success, note}``,
+    ``commit`` the git commit it was trained at, ``success`` its measured rates (e.g.
+    ``{"success": 0.97, "episodes": 100, "world": "expert_hall", "date": "..."}``). The sidecar's
+    ``config`` is the training config already. Rewrites the sidecar atomically; returns its path.
+    ValueError if the sidecar is missing, describes another export, or ``commit`` is empty."""
+    from expertnav.core.fileio import atomic_write
+
+    onnx_path = Path(onnx_path)
+    sp = sidecar_path(onnx_path)
+    if not sp.is_file():
+        raise ValueError(f"{sp}: no sidecar beside {onnx_path} (export it with `expertnav export`)")
+    if not (isinstance(commit, str) and commit.strip()):
+        raise ValueError(f"{sp}: provenance needs the commit the policy was trained at, got {commit!r}")
+    if not isinstance(success, dict) or not success:
+        raise ValueError(f"{sp}: provenance needs the measured success as a mapping, got {success!r}")
+    meta = read_sidecar(sp, onnx_path)
+    meta["provenance"] = jsonable({"commit": commit.strip(), "success": success, "note": note})
+    return atomic_write(sp, lambda f: json.dump(meta, f, indent=2))

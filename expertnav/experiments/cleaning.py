@@ -67,7 +67,7 @@ def cleaning_controller(kind: str, policy=None) -> Controller:
         return pure_pursuit_controller(lookahead=CLEAN_PP_LOOKAHEAD)
     if kind == "policy":
         if policy is None:
-            raise ValueError("cleaning with the policy needs --run (or --controller pure-pursuit)")
+            raise ValueError("cleaning with the policy needs --run or --policy (or --controller pure-pursuit)")
         return policy_controller(policy, lookahead=CLEAN_POLICY_LOOKAHEAD)
     raise ValueError(f"controller: expected policy or pure-pursuit, got {kind!r}")
 

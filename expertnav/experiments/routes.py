@@ -409,7 +409,7 @@ def run_route(run: Optional[str | Path], world: World | str, start, goal, contro
         ctrl, sim = pure_pursuit_controller(), None
     elif controller in ("policy", "bare"):
         if run is None:
-            raise ValueError(f"controller {controller!r} needs a policy (--run)")
+            raise ValueError(f"controller {controller!r} needs a policy (--run or --policy)")
         policy, sim = load_route_policy(run)
         ctrl = policy_controller(policy, planned=controller == "policy")
     else:

@@ -1,7 +1,7 @@
 """The ROS 1 node: messages in and out of a :class:`~expertnav.deploy.ros.controller.Controller`.
 
-``expertnav ros run --policy P`` (P: an ``.onnx`` file from ``expertnav export``, a ``.pt``
-checkpoint or a run folder) calls :func:`run_node`. Topics (private parameters rename them):
+``expertnav ros run --policy P`` (P: an ``.onnx`` file from ``expertnav export``, ``pretrained``
+(the package's own), a ``.pt`` checkpoint or a run folder) calls :func:`run_node`. Topics (private parameters rename them):
 
 ========================== ============================= ===========================
 ``~scan_topic``            ``/scan``                     sensor_msgs/LaserScan, in
@@ -85,7 +85,7 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
     With no master it waits for one; Ctrl-C then raises ``rospy.ROSInterruptException`` (a
     KeyboardInterrupt) naming the master URI (see :func:`_init_node`). A ``rate`` other than the
     simulator's 1 / dt = 10 Hz is allowed with a warning: the policy was trained at 10 Hz."""
-    from expertnav.deploy.policies import load_policy
+    from expertnav.deploy.policies import load_policy, provenance_line
     from expertnav.deploy.ros import import_rospy
     from expertnav.deploy.runtime import Policy
 
@@ -94,13 +94,13 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
         check_scan_yaw_offset(scan_yaw_offset)
     if lookahead is not None:
         check_lookahead(lookahead)
+    pol = policy if isinstance(policy, Policy) else load_policy(policy)  # .onnx: no torch
     rospy = import_rospy()
     from geometry_msgs.msg import PoseStamped, Twist
     from nav_msgs.msg import OccupancyGrid, Odometry, Path
     from sensor_msgs.msg import LaserScan
     from std_msgs.msg import Bool, String
 
-    pol = policy if isinstance(policy, Policy) else load_policy(policy)  # .onnx: no torch
     _init_node(rospy, node_name)
     name = {k: rospy.get_param(f"~{k}_topic", d) for k, d in (
         ("scan", "/scan"), ("odom", "/odom"), ("goal", "/move_base_simple/goal"), ("cmd", "/cmd_vel"),
@@ -187,6 +187,8 @@ def run_node(policy: Any, rate: float = 10.0, stale_s: float = 0.5, node_name: s
                   f"goals planned on {name['map']} (map_to_odom {map_to_odom})" if planning is not None
                   else "goals driven to straight (~plan_on_map false)")
     rospy.loginfo("expertnav: policy %s (%s), %.1f Hz, stale after %.2f s", pol.path, pol.backend, rate, stale_s)
+    if provenance_line(pol):
+        rospy.loginfo("expertnav: policy %s", provenance_line(pol))
 
     loop = NodeLoop(ctrl, rate)
 

@@ -1,7 +1,7 @@
 """The ROS 2 node (rclpy): messages in and out of a :class:`~expertnav.deploy.ros.controller.Controller`.
 
 ``expertnav ros2 run --policy P [--ros-args ...]`` (P: an ``.onnx`` file from ``expertnav export``,
-a ``.pt`` checkpoint or a run folder) calls :func:`run_node`. It behaves as the ROS 1 node
+``pretrained``, a ``.pt`` checkpoint or a run folder) calls :func:`run_node`. It behaves as the ROS 1 node
 (:mod:`expertnav.deploy.ros.node`: the same controller, stop gate and conversions) in ROS 2's
 conventions. Topic names are relative (remap them: ``--ros-args -r scan:=/front/scan``):
 
@@ -142,6 +142,10 @@ class ExpertnavNode:
         self.timer = node.create_timer(1.0 / self.rate, self.tick)
         log = node.get_logger()
         log.info(f"policy {policy.path} ({policy.backend}), {self.rate:g} Hz, stale after {self.stale:g} s")
+        from expertnav.deploy.policies import provenance_line
+
+        if provenance_line(policy):
+            log.info(f"policy {provenance_line(policy)}")
         log.info(f"scan yaw offset {self.scan_yaw_offset:.4f} rad, over-range readings "
                  f"{'free (no return)' if self.over_range_free else 'invalid'}; {self.pub_cmd.topic_name} as "
                  f"{'TwistStamped (frame ' + repr(self.base_frame) + ')' if self.stamped else 'Twist'}")

@@ -368,10 +368,47 @@ def test_run_node_in_a_thread_stops_the_robot_when_asked(ros2_env, policies, cli
     assert client.cmds[-1][1:] == (0.0, 0.0), client.cmds[-5:]
 
 
+def test_the_pretrained_policy_drives(ros2_env, policies, client, tmp_path, monkeypatch):
+    """``--policy pretrained`` is the package's shipped file (here the closed-loop policy, placed
+    in a temporary folder with its provenance)."""
+    import shutil
+    import threading
+
+    from expertnav.deploy import policies as shipped
+    from expertnav.deploy.ros2.node import run_node
+    from expertnav.deploy.sidecar import add_provenance, sidecar_path
+
+    d = tmp_path / "pretrained"
+    d.mkdir()
+    shutil.copy(policies["onnx"], d / "policy.onnx")
+    shutil.copy(sidecar_path(policies["onnx"]), sidecar_path(d / "policy.onnx"))
+    add_provenance(d / "policy.onnx", "0123abc", {"success": 1.0})
+    monkeypatch.setattr(shipped, "PRETRAINED_DIR", d)
+    stop, errors = threading.Event(), []
+
+    def target():
+        try:
+            run_node("pretrained", stop_event=stop)
+        except BaseException as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    th = threading.Thread(target=target, daemon=True)
+    th.start()
+    try:
+        client.send_goal(3.0, 0.0)
+        assert client.wait_for(lambda: any(v > 0.3 for _, v, _ in client.cmds), 30, feed=True), errors
+    finally:
+        stop.set()
+        th.join(timeout=15)
+    assert not th.is_alive() and not errors, errors
+
+
 def test_bad_parameters_fail_in_one_line(ros2_env, policies, tmp_path):
     for args, words in ((["--ros-args", "-p", "rate:=-1.0"], "rate must be > 0 Hz, got -1.0"),
                         (["--ros-args", "-p", "cmd_vel_stamped:=3"], "cmd_vel_stamped must be true or false"),
-                        (["--stale", "0"], "stale must be > 0 s")):
+                        (["--stale", "0"], "stale must be > 0 s"),
+                        (["--ros-args", "-p", "map_to_odom:=[1.0, 2.0]"], "map_to_odom must be three finite numbers"),
+                        (["--lookahead", "-1"], "lookahead must be a distance >= 0 m")):
         r = subprocess.run([sys.executable, "-m", "expertnav.cli", "ros2", "run", "--policy", str(policies["onnx"]),
                             *args], env=ros2_env, cwd=REPO, capture_output=True, text=True, timeout=TIMEOUT)
         assert r.returncode == 2 and words in r.stderr, (args, r.stderr)
