@@ -80,6 +80,15 @@ def test_a_path_in_another_frame_is_refused_and_an_empty_one_stops():
         c.set_path([[0.0, 0.0], [1.0, np.nan]], frame="odom")
 
 
+def test_stale_inputs_stop_a_robot_on_a_path():
+    c, pol, clock = _fed()
+    c.set_path(L_PATH, frame="odom")
+    assert c.step().status == "driving"
+    clock.t += 0.6  # no scan nor odometry since
+    out = c.step()
+    assert out.stopped and out.status == "stale: odometry" and len(pol.goals) == 1
+
+
 def test_path_message_conversion():
     def pose(x, y, frame=""):
         return SimpleNamespace(header=SimpleNamespace(frame_id=frame),
