@@ -202,8 +202,9 @@ class Controller:
                 target = planned
             elif self._route is not None:
                 target = tuple(self._route.update(self._pose))
-            if self._route.done(self._pose) if self._route is not None else \
-                    self.policy.goal_reached(self._pose, self._goal):
+            reached = (self._route.done(self._pose) if self._route is not None
+                       else self.policy.goal_reached(self._pose, self._goal))
+            if reached:
                 self._reached = True
                 return self._stop("goal reached", reached=True)
             v, w = self.policy.act(ranges, a0, inc, self._pose, target, self.last_cmd, **kw)

@@ -18,7 +18,7 @@ No tf lookups: a localiser that moves map->odom (AMCL, SLAM) is not followed; th
 **The planner** is the routes' (``expertnav.experiments.routes.PLANNER``): the collision distance
 (0.3 m) impassable, 0.5 m of clearance kept where there is room, clearance up to 1.5 m preferred.
 Unknown cells block (map_server's ``-1``). A new map replaces the planner; a route on the old one
-plans again on the new one at its next step.
+plans again on the new one at its next step (and keeps its old plan where the new map has none).
 """
 
 from __future__ import annotations
@@ -133,9 +133,14 @@ class MapRoute:
             raise PlanningError("no map yet")
         p = pl.map_to_odom.pose_to_map(pose)
         if self.follower is None or self._version != pl.version:
-            follower = RouteFollower(pl.planner, self.goal_map, pl.rules)
-            follower.start(p)
-            self.follower, self._version = follower, pl.version
+            version, follower = pl.version, RouteFollower(pl.planner, self.goal_map, pl.rules)
+            try:
+                follower.start(p)
+            except PlanningError:
+                if self.follower is None:
+                    raise
+                follower = self.follower  # no plan on the new map: keep the old plan (as RouteFollower's replans)
+            self.follower, self._version = follower, version
         return pl.map_to_odom.point_to_odom(self.follower.update(p, scan180))
 
     def done(self, pose) -> bool:

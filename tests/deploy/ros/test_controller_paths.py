@@ -209,3 +209,28 @@ def test_map_planning_with_a_map_to_odom_offset_drives_to_the_goal(policy):
     outcome, poses = _drive(ctrl, clock, to_odom)
     assert outcome == "goal" and math.hypot(*(poses[-1][:2] - GOAL)) < 0.4, poses[-1]
     assert np.allclose(off.point_to_odom(off.pose_to_map([0.3, -1.2, 0.4])[:2]), [0.3, -1.2])
+
+
+def test_a_new_map_is_planned_on_and_one_without_a_plan_keeps_the_old_plan():
+    pytest.importorskip("skimage")
+    from expertnav.core.worlds.grid import OccupancyGrid
+    from expertnav.deploy.ros.mapplan import MapPlanning
+
+    mp = MapPlanning()
+    c, pol, _ = _fed(map_planning=mp)
+    c.update_odom(0.5, 1.0, 0.0, frame="odom")
+    data = np.zeros((40, 80), dtype=np.int8)  # 4 m x 2 m at 0.05 m, free
+    mp.set_map(OccupancyGrid(data, 0.05), frame="map")
+    c.set_goal(3.5, 1.0, frame="odom")
+    assert c.step().status == "driving" and abs(pol.goals[-1][1] - 1.0) < 0.05
+    first = c._route.follower
+    box = data.copy()
+    box[14:26, 30:40] = 100  # a box on the straight line: the new plan goes round it
+    mp.set_map(OccupancyGrid(box, 0.05), frame="map")
+    assert c.step().status == "driving" and c._route.follower is not first
+    assert np.abs(c._route.follower.path[:, 1] - 1.0).max() > 0.5
+    second = c._route.follower
+    wall = data.copy()
+    wall[:, 39:41] = 100  # the goal cut off: the plan on the previous map is kept
+    mp.set_map(OccupancyGrid(wall, 0.05), frame="map")
+    assert c.step().status == "driving" and c._route.follower is second
