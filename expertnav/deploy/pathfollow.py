@@ -29,7 +29,8 @@ import numpy as np
 from expertnav.core import constants as C
 from expertnav.core.paths import DEFAULT_WINDOW, arc_lengths, as_path, point_at, progress_in_window
 
-DEFAULT_LOOKAHEAD = 1.0  #: m; of 1.0-2.5 m, 1.0 m got the trained policy to the most goals on long routes (docs/routes.md)
+#: m; of 1.0-2.5 m, 1.0 m got the trained policy to the most goals on long routes (docs/routes.md)
+DEFAULT_LOOKAHEAD = 1.0
 DONE_PROGRESS = 1.0  #: m: the progress must be within this of the path's end for the goal to count
 
 

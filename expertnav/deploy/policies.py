@@ -34,7 +34,8 @@ def pretrained_path() -> Path:
                                     "is absent); pass an .onnx file from `expertnav export` instead")
     meta = read_sidecar(sp, onnx)
     prov = meta.get("provenance") if isinstance(meta.get("provenance"), dict) else {}
-    missing = ([] if meta.get("config") else ["config"]) + [f"provenance.{k}" for k in PROVENANCE_KEYS if not prov.get(k)]
+    missing = ([] if meta.get("config") else ["config"]) + [f"provenance.{k}" for k in PROVENANCE_KEYS
+                                                            if not prov.get(k)]
     if missing:
         raise ValueError(f"{sp}: the pretrained policy's sidecar does not say where it came from (no "
                          f"{', '.join(missing)}; see expertnav.deploy.sidecar.add_provenance)")

@@ -1,7 +1,8 @@
 """The ROS 1 node: messages in and out of a :class:`~expertnav.deploy.ros.controller.Controller`.
 
 ``expertnav ros run --policy P`` (P: an ``.onnx`` file from ``expertnav export``, ``pretrained``
-(the package's own), a ``.pt`` checkpoint or a run folder) calls :func:`run_node`. Topics (private parameters rename them):
+(the package's own), a ``.pt`` checkpoint or a run folder) calls :func:`run_node`. Topics
+(private parameters rename them):
 
 ========================== ============================= ===========================
 ``~scan_topic``            ``/scan``                     sensor_msgs/LaserScan, in

@@ -233,7 +233,13 @@ class ExpertnavNode:
         frame = msg.header.frame_id
         h, w = grid.shape
         self.node.get_logger().info(f"map {w} x {h} cells at {grid.resolution:g} m in frame {frame!r}")
-        threading.Thread(target=self.map_planning.set_map, args=(grid, frame), daemon=True).start()
+        threading.Thread(target=self._set_map, args=(grid, frame), daemon=True).start()
+
+    def _set_map(self, grid, frame: str) -> None:
+        try:
+            self.map_planning.set_map(grid, frame)
+        except Exception as e:  # noqa: BLE001 - a thread's error would only print; the node keeps the old map
+            self.node.get_logger().error(f"map refused: {e!r}")
 
     # ------------------------------------------------------------------ outputs
     def command(self, v: float, w: float):

@@ -69,7 +69,8 @@ def test_a_path_in_another_frame_is_refused_and_an_empty_one_stops():
     c, pol, _ = _fed()
     c.set_path(L_PATH, frame="map")
     out = c.step()
-    assert out.stopped and out.status == "refused: path frame" and "'map' is not the odometry frame 'odom'" in out.detail
+    assert out.stopped and out.status == "refused: path frame"
+    assert "'map' is not the odometry frame 'odom'" in out.detail
     assert not pol.goals
     c.set_path(L_PATH, frame="/odom")
     assert c.step().status == "driving"

@@ -578,7 +578,8 @@ def _fake_rospy(monkeypatch, shutdown: bool):
     rospy = types.SimpleNamespace(ROSException=ROSException, ROSInterruptException=ROSInterruptException,
                                   init_node=init_node, is_shutdown=lambda: shutdown)
     monkeypatch.setattr(expertnav.deploy.ros, "import_rospy", lambda: rospy)
-    names = {"geometry_msgs": ("PoseStamped", "Twist"), "nav_msgs": ("Odometry", "Path", "OccupancyGrid"), "sensor_msgs": ("LaserScan",),
+    names = {"geometry_msgs": ("PoseStamped", "Twist"), "nav_msgs": ("Odometry", "Path", "OccupancyGrid"),
+             "sensor_msgs": ("LaserScan",),
              "std_msgs": ("Bool", "String")}
     for pkg, classes in names.items():
         msg = types.ModuleType(f"{pkg}.msg")

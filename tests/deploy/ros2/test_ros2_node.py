@@ -407,7 +407,8 @@ def test_bad_parameters_fail_in_one_line(ros2_env, policies, tmp_path):
     for args, words in ((["--ros-args", "-p", "rate:=-1.0"], "rate must be > 0 Hz, got -1.0"),
                         (["--ros-args", "-p", "cmd_vel_stamped:=3"], "cmd_vel_stamped must be true or false"),
                         (["--stale", "0"], "stale must be > 0 s"),
-                        (["--ros-args", "-p", "map_to_odom:=[1.0, 2.0]"], "map_to_odom must be three finite numbers"),
+                        (["--ros-args", "-p", "map_to_odom:=[1.0, 2.0]"],
+                         "map_to_odom must be three finite numbers"),
                         (["--lookahead", "-1"], "lookahead must be a distance >= 0 m")):
         r = subprocess.run([sys.executable, "-m", "expertnav.cli", "ros2", "run", "--policy", str(policies["onnx"]),
                             *args], env=ros2_env, cwd=REPO, capture_output=True, text=True, timeout=TIMEOUT)
