@@ -100,6 +100,46 @@ def test_closed_loop_matches_the_simulator(ros2_env, policies, case, tmp_path):
     assert rc == 0, _logs(node_log)
 
 
+ROUTES = {
+    # Nav2's planner's topic: a nav_msgs/Path in odom, followed to its end
+    "path-on-plan": dict(robot=["--route", "path"], node=[]),
+    # the node plans itself on /map (latched, as map_server's) for a goal given in the map frame
+    "plan-on-map": dict(robot=["--route", "map"], node=["--plan-on-map"]),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", list(ROUTES))
+def test_route_closed_loop_drives_the_path_to_its_end(ros2_env, policies, case, tmp_path):
+    """expert_hall, from the corridor through a doorway into the hall: the node follows the plan
+    (given, or its own on /map) as the same controller driving the simulator directly does
+    (simrobot.controller_episode): the same outcome, the path within 0.10 m, the end within 2 steps."""
+    c = ROUTES[case]
+    from expertnav.deploy.policies import load_policy
+
+    route = c["robot"][1]
+    ref = sr.controller_episode(load_policy(policies["onnx"]), route)
+    assert ref["outcome"] == "goal", ref["outcome"]
+    node_log, robot_log, out = tmp_path / "node.log", tmp_path / "robot.log", tmp_path / "robot.json"
+    node = _node(ros2_env, policies["onnx"], node_log, *c["node"])
+    try:
+        robot = subprocess.run([sys.executable, str(REPO / "tests/deploy/simrobot.py"), "--ros", "2", "--out", str(out),
+                                "--timeout", "45", *c["robot"]], env=ros2_env, cwd=REPO, stdout=open(robot_log, "w"),
+                               stderr=subprocess.STDOUT, timeout=TIMEOUT)
+        assert robot.returncode == 0 and out.is_file(), _logs(robot_log, node_log)
+        assert node.poll() is None, _logs(node_log)
+    finally:
+        rc = _stop(node)
+    res = json.loads(out.read_text())
+    bad = sr.compare(res, ref, 0, start=sr.HALL_START, goal=sr.HALL_GOAL)
+    assert not bad, (bad, _logs(node_log))
+    assert max(p[1] for p in res["poses"]) > 5.0  # through the doorway, into the hall
+    assert res["reached_at_end"] and any(s.startswith("goal reached") for s in res["statuses"]), res["statuses"]
+    assert any("m left, waypoint" in s for s in res["statuses"]), res["statuses"]
+    assert res["after"] and all(v == w == 0.0 for v, w in res["after"]) and 8 <= len(res["after"]) <= 12, res["after"]
+    assert rc == 0, _logs(node_log)
+
+
 # ----------------------------------------------------------------------------- an rclpy client
 class Client:
     """A plain rclpy node in this process: publishes scan, odometry and a goal, records /cmd_vel."""
@@ -328,10 +368,48 @@ def test_run_node_in_a_thread_stops_the_robot_when_asked(ros2_env, policies, cli
     assert client.cmds[-1][1:] == (0.0, 0.0), client.cmds[-5:]
 
 
+def test_the_pretrained_policy_drives(ros2_env, policies, client, tmp_path, monkeypatch):
+    """``--policy pretrained`` is the package's shipped file (here the closed-loop policy, placed
+    in a temporary folder with its provenance)."""
+    import shutil
+    import threading
+
+    from expertnav.deploy import policies as shipped
+    from expertnav.deploy.ros2.node import run_node
+    from expertnav.deploy.sidecar import add_provenance, sidecar_path
+
+    d = tmp_path / "pretrained"
+    d.mkdir()
+    shutil.copy(policies["onnx"], d / "policy.onnx")
+    shutil.copy(sidecar_path(policies["onnx"]), sidecar_path(d / "policy.onnx"))
+    add_provenance(d / "policy.onnx", "0123abc", {"success": 1.0})
+    monkeypatch.setattr(shipped, "PRETRAINED_DIR", d)
+    stop, errors = threading.Event(), []
+
+    def target():
+        try:
+            run_node("pretrained", stop_event=stop)
+        except BaseException as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    th = threading.Thread(target=target, daemon=True)
+    th.start()
+    try:
+        client.send_goal(3.0, 0.0)
+        assert client.wait_for(lambda: any(v > 0.3 for _, v, _ in client.cmds), 30, feed=True), errors
+    finally:
+        stop.set()
+        th.join(timeout=15)
+    assert not th.is_alive() and not errors, errors
+
+
 def test_bad_parameters_fail_in_one_line(ros2_env, policies, tmp_path):
     for args, words in ((["--ros-args", "-p", "rate:=-1.0"], "rate must be > 0 Hz, got -1.0"),
                         (["--ros-args", "-p", "cmd_vel_stamped:=3"], "cmd_vel_stamped must be true or false"),
-                        (["--stale", "0"], "stale must be > 0 s")):
+                        (["--stale", "0"], "stale must be > 0 s"),
+                        (["--ros-args", "-p", "map_to_odom:=[1.0, 2.0]"],
+                         "map_to_odom must be three finite numbers"),
+                        (["--lookahead", "-1"], "lookahead must be a distance >= 0 m")):
         r = subprocess.run([sys.executable, "-m", "expertnav.cli", "ros2", "run", "--policy", str(policies["onnx"]),
                             *args], env=ros2_env, cwd=REPO, capture_output=True, text=True, timeout=TIMEOUT)
         assert r.returncode == 2 and words in r.stderr, (args, r.stderr)
