@@ -51,7 +51,7 @@ def test_route_prints_its_result_and_draws_it(setup, capsys):
                  "--goal", "5.2,2.0"]) == 0
     assert capsys.readouterr().out.split()[0] == first.split()[0]
     assert main(["route", "--world", setup["world"], "--start", "0.8,2.0,0", "--goal", "5.2,2.0"]) == 2
-    assert "needs a policy (--run)" in capsys.readouterr().err
+    assert "needs a policy (--run or --policy)" in capsys.readouterr().err
     assert main(["route", "--controller", "pure-pursuit", "--world", setup["world"], "--start", "0.8,2.0,0",
                  "--goal", "3.0,2.0"]) == 2  # the goal in the pillar: one line, no traceback
     assert "is in an obstacle" in capsys.readouterr().err
