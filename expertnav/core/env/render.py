@@ -34,21 +34,43 @@ def display_available() -> bool:
 
 
 class Renderer:
-    """Draws env k of a BatchSim at ``px_per_m`` pixels per metre (y up)."""
+    """Draws env k of a BatchSim at ``px_per_m`` pixels per metre (y up): the world's bounds
+    (``World.bounds``, whose lower-left corner, a map's origin, may be anywhere) fill the frame,
+    with the env's occupancy grid (a map's blocked cells) under the obstacles."""
 
     def __init__(self, world: World, px_per_m: float = 40.0):
         self.world = world
         self.s = px_per_m
+        self.x0, self.y0 = (float(v) for v in world.bounds[:2])
         self.w, self.h = int(world.size[0] * px_per_m), int(world.size[1] * px_per_m)
         self._window = None
         self._headless = False  #: 'human' without a display: warned once, shows nothing
+        self._layers: dict = {}  #: grid -> its frame-sized image (grids compare by identity)
 
     def _p(self, x, y):
-        return (float(x) * self.s, self.h - float(y) * self.s)
+        return ((float(x) - self.x0) * self.s, self.h - (float(y) - self.y0) * self.s)
+
+    def _grid_layer(self, grid) -> Image.Image:
+        """The frame with ``grid``'s blocked cells dark, each pixel the cell under its centre
+        (a turned map stays turned); cached per grid."""
+        got = self._layers.get(grid)
+        if got is None:
+            xs = self.x0 + (np.arange(self.w) + 0.5) / self.s
+            ys = self.y0 + (self.h - np.arange(self.h) - 0.5) / self.s
+            xy = np.stack(np.meshgrid(xs, ys), axis=-1)
+            blocked = grid.lookup(grid.blocked, xy, grid.outside_blocks)
+            rgb = np.where(blocked[..., None], np.uint8(90), np.uint8(250)).repeat(3, axis=-1)
+            got = Image.fromarray(np.ascontiguousarray(rgb.astype(np.uint8)))
+            if len(self._layers) > 64:  # generated floors: a new grid every reset
+                self._layers.clear()
+            self._layers[grid] = got
+        return got.copy()
 
     def draw(self, sim, k: int = 0, trail: Optional[np.ndarray] = None) -> np.ndarray:
         """An (H, W, 3) uint8 frame of env k."""
-        img = Image.new("RGB", (self.w, self.h), (250, 250, 250))
+        slot = int(sim.grids.maps.env_grid[k])
+        grid = sim.grids.grids[slot] if slot >= 0 else None
+        img = Image.new("RGB", (self.w, self.h), (250, 250, 250)) if grid is None else self._grid_layer(grid)
         d = ImageDraw.Draw(img)
         prims = sim.primitives(k)
         x, y, yaw = sim.pose[k]

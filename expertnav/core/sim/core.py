@@ -31,6 +31,7 @@ from expertnav.core.geometry import (Primitives, inside_shapes, mover_obstacle, 
 from expertnav.core.obs import wrap_angle  # numpy only, shared with the runtime (expertnav.core.obs)
 from expertnav.core.sim import kernels
 from expertnav.core.sim.lidar import bag_scan, cast_numpy, channel_slopes
+from expertnav.core.sim.maps import GridStack
 from expertnav.core.sim.noise import gaussian, normal_table, seed_key
 from expertnav.core.sim.spawn import SpawnError, spawn_grid
 from expertnav.core.worlds import Obstacle, World, load_world
@@ -198,6 +199,7 @@ class BatchSim:
         self._orient = np.concatenate([_outline_orientation(static.segs, static.shape, static.n_shapes),
                                        np.ones(4 * n_box, dtype=np.int64)])
         self._table = normal_table()
+        self.grids = GridStack.of_world(self.world, n)  # the map under the world (World.grid), if any
         self._all = np.arange(n, dtype=np.int64)
         # state
         self.pose = np.zeros((n, 3))
@@ -293,7 +295,8 @@ class BatchSim:
         obstacles = (self.segs, self.seg_h, self.shape, self._orient, self._n_shapes, self.circles, self.circ_h)
         kernels.spawn_entry(idx, u, np.full(k_n, RESET_UNIFORMS, dtype=np.int64), movers, start_goal, placed,
                             *self._spawn_fields, fix_s, fix_g, start_xy, goal_xy, dmin, dmax,  # SpawnWorld, StartGoal
-                            *obstacles, self.mover_pose, start_out, goal_out, status)  # Obstacles, Spawned
+                            *obstacles, *self.grids.maps,  # Obstacles, GridMaps
+                            self.mover_pose, start_out, goal_out, status)  # Spawned
         if status.any():
             for j in np.flatnonzero(status == kernels.NEED_MORE):  # rare: a reset that needs more uniforms
                 buf = u[j]
@@ -302,7 +305,8 @@ class BatchSim:
                     kernels.spawn_entry(idx[j:j + 1], buf[None, :], np.array([buf.size], dtype=np.int64), movers,
                                         start_goal, placed[j:j + 1], *self._spawn_fields, fix_s, fix_g,
                                         start_xy[j:j + 1], goal_xy[j:j + 1], dmin, dmax, *obstacles,
-                                        self.mover_pose, start_out[j:j + 1], goal_out[j:j + 1], status[j:j + 1])
+                                        *self.grids.maps, self.mover_pose, start_out[j:j + 1], goal_out[j:j + 1],
+                                        status[j:j + 1])
             if (status == kernels.MOVER_FAILED).any():
                 raise SpawnError(f"{self.world.source}: no free place for a mover after {kernels.MOVER_TRIES} tries"
                                  + (" clear of the fixed start/goal" if fix_s or fix_g else ""))
@@ -363,6 +367,8 @@ class BatchSim:
             return
         clean = self._cast(self.pose[idx], self.segs[idx], self.seg_h[idx], self.circles[idx], self.circ_h[idx],
                            self.cfg.mount_height, self._slopes)
+        if self.grids.any:
+            clean = self.grids.cast(idx, self.pose[idx], clean, self.cfg.mount_height, self._slopes)
         if self.cfg.lidar_noise > 0:
             noise = self.cfg.lidar_noise * gaussian(self._keys[idx], self._counters[idx], N_BEAMS)
             clean = np.where(clean < MAX_RANGE, np.clip(clean + noise, 0.0, MAX_RANGE), clean)
@@ -382,12 +388,14 @@ class BatchSim:
             idx, move, vw, cfg.max_steps,
             self.pose, self.goal, self.last_cmd, self.steps, self._keys, self._counters,  # Robots
             self.segs, self.seg_h, self.shape, self._orient, self._n_shapes, self.circles, self.circ_h,  # Obstacles
+            *self.grids.maps,  # GridMaps
             cfg.mount_height, self._slopes, kernels.BEAM_COS, kernels.BEAM_SIN, cfg.lidar_noise, self._table,  # Lidar
             self.scan, self.obs, self._lmin, self._f_goal, self._f_coll, self._f_trunc)  # StepOutputs
 
     def body_overlap(self) -> np.ndarray:
         """(N,) True where the 0.25 m body touches an obstacle (all around, not only the front) or
-        its centre lies inside a closed outline (a box, thick wall or polygon wider than the body)."""
+        its centre lies inside a closed outline (a box, thick wall or polygon wider than the body), or
+        the clearance of its grid at the cell of its centre is under the radius."""
         p = self.pose[:, None, :2]
         hit = np.zeros(self.num_envs, dtype=bool)
         if self.segs.shape[1]:
@@ -397,6 +405,8 @@ class BatchSim:
             c = self.circles
             dc = np.hypot(c[:, :, 0] - p[:, :, 0], c[:, :, 1] - p[:, :, 1]) - c[:, :, 2]
             hit |= dc.min(axis=1) < ROBOT_RADIUS
+        if self.grids.any:
+            hit |= self.grids.clearance_at(self._all, self.pose[:, :2]) < ROBOT_RADIUS
         return hit
 
     def step(self, vw: np.ndarray) -> StepResult:

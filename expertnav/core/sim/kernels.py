@@ -7,6 +7,8 @@ which the kernels write in place. ``BatchSim`` calls them through :func:`sense_s
 
 - :class:`Obstacles`: every env's obstacles as its lidar sees them (the static map's primitives
   followed by the placed movers'), with the closed outlines their segments belong to;
+- :class:`GridMaps`: the occupancy grids under the envs (a map world's map), each env's own or
+  none, with their clearance fields (:mod:`expertnav.core.sim.maps`);
 - :class:`Robots`: the robots' state (pose, goal, last command, step and scan counters);
 - :class:`Lidar`: the sensor model (mount height, channel slopes, beam directions, range noise);
 - :class:`StepOutputs`: what a step or a sensing pass writes (scan, observation, l_min, flags);
@@ -33,6 +35,10 @@ vectorized NumPy reference (``BatchSim`` with ``backend='numpy'``: :func:`~exper
   the mount are skipped and so are the back faces of simple closed outlines (the first crossing of
   a ray from outside a closed outline enters it), except for an outline the robot is inside of.
 
+An env over a grid also walks each beam through the grid's cells (:func:`_grid_cast`, Amanatides &
+Woo's DDA as :func:`expertnav.core.worlds.grid.cast_grid`, stopping at the beam's range so far) and
+reads the body's overlap off the grid's clearance field at the centre's cell.
+
 Libm is called once per env for cos/sin of the yaw and of the arc; the observation's theta uses
 libm's atan2 where NumPy may use its SIMD arctan2 (equal to an ulp; the float32 observations
 agree).
@@ -55,6 +61,7 @@ from typing import NamedTuple
 import numpy as np
 
 from expertnav.core.constants import DT, ETA_DELTA, ETA_L, MAX_RANGE, N_BAGS, ROBOT_RADIUS, V_MAX, W_MAX
+from expertnav.core.shapes import DEFAULT_HEIGHT
 from expertnav.core.sim.lidar import BEAM_ANGLES, BEAM_STEP, T_HI, T_SLACK
 from expertnav.core.sim.noise import TABLE_SHIFT
 
@@ -83,6 +90,7 @@ BEAM_SIN = np.sin(BEAM_ANGLES)
 ETA_DELTA32 = np.float32(ETA_DELTA)
 BODY2 = ROBOT_RADIUS * ROBOT_RADIUS  # sqrt(x) < 0.25 <=> x < 0.0625 (exact: 0.25 ** 2 is exact)
 BAG = 9  # beams per bag
+GRID_HEIGHT = DEFAULT_HEIGHT  # m, the height of a grid cell's wall, as the 3-D lidar sees it
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -113,6 +121,20 @@ class Obstacles(NamedTuple):
     n_outlines: int  #: closed outlines (ids 0 .. n_outlines - 1)
     circles: np.ndarray  #: (N, C, 3) [cx, cy, r]
     circle_height: np.ndarray  #: (N, C)
+
+
+class GridMaps(NamedTuple):
+    """Occupancy grids the envs' lidar and bodies meet besides the primitives (G grids, each padded
+    to the largest; an env reads one grid or none). A grid cell is a wall of :data:`GRID_HEIGHT`."""
+
+    env_grid: np.ndarray  #: (N,) int64: the grid env k is in, -1 for none
+    #: (G, H + 2, W + 2) bool: grid g's blocked cells at [1:h + 1, 1:w + 1], a ring of outside_blocks round them
+    blocked: np.ndarray
+    clearance: np.ndarray  #: (G, H, W) clearance of each cell centre (worlds.clearance_grid), m
+    size: np.ndarray  #: (G, 2) int64 (h, w): grid g's rows and columns
+    #: (G, 5) [x0, y0, cos yaw, sin yaw, resolution]: grid g's origin (map_server's) and cell size, m
+    frame: np.ndarray
+    outside_blocks: np.ndarray  #: (G,) bool: whether off-grid (unknown) space blocks
 
 
 class Robots(NamedTuple):
@@ -291,9 +313,90 @@ def _segment_distance2(px, py, x0, y0, x1, y1):
     return ex * ex + ey * ey
 
 
+# ------------------------------------------------------------------------------ occupancy grids
+@njit
+def _grid_point(x, y, g, maps):
+    """World point (x, y) m -> grid g's frame in cells (gx, gy), as OccupancyGrid.to_grid_frame."""
+    x0 = maps.frame[g, 0]
+    y0 = maps.frame[g, 1]
+    c = maps.frame[g, 2]
+    s = maps.frame[g, 3]
+    res = maps.frame[g, 4]
+    dx = x - x0
+    dy = y - y0
+    return (c * dx + s * dy) / res, (-s * dx + c * dy) / res
+
+
+@njit
+def grid_clearance_at(x, y, g, maps):
+    """Grid g's clearance (m) at the cell of world point (x, y) (as OccupancyGrid.lookup of
+    worlds.clearance_grid): off the grid 0 where off-grid space blocks, else inf."""
+    gx, gy = _grid_point(x, y, g, maps)
+    ix = math.floor(gx)
+    iy = math.floor(gy)
+    if ix < 0 or iy < 0 or ix >= maps.size[g, 1] or iy >= maps.size[g, 0]:
+        return 0.0 if maps.outside_blocks[g] else np.inf
+    return maps.clearance[g, int(iy), int(ix)]
+
+
+@njit
+def _grid_cast(x, y, beam_x, beam_y, ranges, g, maps, z0, slopes, flat):
+    """Lower ``ranges`` (B,) to the hits of a DDA walk (Amanatides & Woo) of each beam through grid
+    g's cells from (x, y), as worlds.cast_grid computes them: the distance at which a beam enters
+    its first blocked cell (0 from inside one); a beam stops walking at its current range."""
+    h = maps.size[g, 0]
+    w = maps.size[g, 1]
+    c = maps.frame[g, 2]
+    s = maps.frame[g, 3]
+    res = maps.frame[g, 4]
+    blocked = maps.blocked[g]
+    outside_blocks = maps.outside_blocks[g]
+    gx, gy = _grid_point(x, y, g, maps)
+    ix0 = math.floor(gx)
+    iy0 = math.floor(gy)
+    start_blocked = blocked[min(max(int(iy0) + 1, 0), h + 1), min(max(int(ix0) + 1, 0), w + 1)]
+    if start_blocked:
+        if flat or _visible(0.0, GRID_HEIGHT, z0, slopes):
+            for r in range(ranges.shape[0]):
+                ranges[r] = 0.0
+        return
+    t_end = MAX_RANGE / res
+    for r in range(ranges.shape[0]):
+        ux = c * beam_x[r] + s * beam_y[r]  # the beam in the grid's frame
+        uy = -s * beam_x[r] + c * beam_y[r]
+        ix = int(ix0)
+        iy = int(iy0)
+        sx = 1 if ux > 0.0 else -1
+        sy = 1 if uy > 0.0 else -1
+        dtx = 1.0 / abs(ux) if ux != 0.0 else np.inf
+        dty = 1.0 / abs(uy) if uy != 0.0 else np.inf
+        tx = ((ix + 1 - gx) if ux > 0.0 else (gx - ix)) * dtx if ux != 0.0 else np.inf
+        ty = ((iy + 1 - gy) if uy > 0.0 else (gy - iy)) * dty if uy != 0.0 else np.inf
+        t_cut = ranges[r] / res  # nothing farther than the current range can lower it
+        while True:
+            if tx <= ty:
+                t = tx
+                ix += sx
+                tx += dtx
+            else:
+                t = ty
+                iy += sy
+                ty += dty
+            if not t < t_end or t > t_cut:
+                break
+            if blocked[min(max(iy + 1, 0), h + 1), min(max(ix + 1, 0), w + 1)]:
+                d = t * res
+                if d < ranges[r] and (flat or _visible(d, GRID_HEIGHT, z0, slopes)):
+                    ranges[r] = d
+                break
+            if not outside_blocks and ((ix < 0 and sx < 0) or (ix >= w and sx > 0) or (iy < 0 and sy < 0)
+                                       or (iy >= h and sy > 0)):
+                break  # off the grid and heading away from it
+
+
 # ------------------------------------------------------------------------------ step and sense
 @njit
-def sense_step(envs, move, commands, max_steps, robots, obstacles, lidar, out):
+def sense_step(envs, move, commands, max_steps, robots, obstacles, maps, lidar, out):
     """Step or only sense the envs ``envs`` (K,) int64, in place.
 
     A step (``move``) clips ``commands`` (N, 2) [v m/s, w rad/s] to [0, V_MAX] x [-W_MAX, W_MAX]
@@ -301,9 +404,11 @@ def sense_step(envs, move, commands, max_steps, robots, obstacles, lidar, out):
     pose, last_cmd and steps change), then senses and checks the episode ends (goal: delta <
     ETA_DELTA; collision: l_min < ETA_L or the ROBOT_RADIUS body overlapping an obstacle or its
     centre inside a closed outline; truncation: steps >= ``max_steps``). Sensing casts the beams
-    of ``lidar`` against ``obstacles``, adds range noise (the env's scan_count advances) and writes
-    :class:`StepOutputs` scan (N, B) m, obs (N, 24) float32 [bags, delta, theta, v, w], l_min (N,) m,
-    and on a step the flags at_goal, collision, truncated (N,) bool."""
+    of ``lidar`` against ``obstacles`` and the env's grid of ``maps`` (:class:`GridMaps`; the body
+    overlaps a grid where its clearance at the centre is under ROBOT_RADIUS), adds range noise (the
+    env's scan_count advances) and writes :class:`StepOutputs` scan (N, B) m, obs (N, 24) float32
+    [bags, delta, theta, v, w], l_min (N,) m, and on a step the flags at_goal, collision, truncated
+    (N,) bool."""
     # the fields read in the loops, once (a field read in a loop may cost a reference count)
     pose, last_cmd, steps = robots.pose, robots.last_cmd, robots.steps
     segments, segment_height = obstacles.segments, obstacles.segment_height
@@ -317,6 +422,7 @@ def sense_step(envs, move, commands, max_steps, robots, obstacles, lidar, out):
     n_circles = circles.shape[1]
     flat = slopes.shape[0] == 1 and slopes[0] == 0.0  # 2-D: visibility does not depend on d
     seen_flat = z0 >= 0.0  # z = z0 in 2-D mode; visible when 0 <= z0 <= height
+    grid_seen = not flat or (seen_flat and z0 <= GRID_HEIGHT)
     beam_x = np.empty(n_beams)  # beam directions in the world frame
     beam_y = np.empty(n_beams)
     inside = np.zeros(max(n_outlines, 1), dtype=np.int64)
@@ -474,6 +580,13 @@ def sense_step(envs, move, commands, max_steps, robots, obstacles, lidar, out):
                             continue
                     if d < ranges[r] and (flat or _visible(d, height, z0, slopes)):
                         ranges[r] = d
+        # the env's occupancy grid (if any): a DDA walk per beam, and the body against its clearance
+        g = maps.env_grid[env]
+        if g >= 0:
+            if grid_seen:
+                _grid_cast(x, y, beam_x, beam_y, ranges, g, maps, z0, slopes, flat)
+            if move and grid_clearance_at(x, y, g, maps) < ROBOT_RADIUS:
+                overlap = True
         # range noise: the standard normals of scan scan_count of the env's stream (as noise.gaussian)
         if noise_std > 0.0:
             key = robots.noise_key[env] + np.uint64(robots.scan_count[env]) * np.uint64(n_beams) * _GOLDEN
@@ -562,9 +675,13 @@ def static_clearance_grid(static, x0, y0, nx, ny, cell):
 
 
 @njit
-def _static_ok(x, y, clear, static, grid, parity):
+def _static_ok(x, y, clear, env, static, grid, maps, parity):
     """clearance((x, y), static) >= clear, from the :class:`ClearanceGrid` where it decides (the
-    clearance is 1-Lipschitz and a point is within ``margin`` of its cell centre), exactly otherwise."""
+    clearance is 1-Lipschitz and a point is within ``margin`` of its cell centre), exactly otherwise;
+    and, in an env with an occupancy grid of ``maps``, the grid's clearance at the point's cell >= clear."""
+    g = maps.env_grid[env]
+    if g >= 0 and grid_clearance_at(x, y, g, maps) < clear:
+        return False
     ix = int(math.floor((x - grid.x0) / grid.cell))
     iy = int(math.floor((y - grid.y0) / grid.cell))
     values = grid.values
@@ -614,11 +731,11 @@ def _movers_ok(x, y, clear, env, n_placed, movers, mover_pose, segments):
 
 
 @njit
-def _free_ok(x, y, clear, env, n_check, static, grid, movers, mover_pose, segments, parity):
+def _free_ok(x, y, clear, env, n_check, static, grid, maps, movers, mover_pose, segments, parity):
     """Whether (x, y) has ``clear`` m of clearance (a start or goal's) from the static obstacles and
     the first n_check movers of env."""
     return clear <= 0.0 or (
-        _static_ok(x, y, clear, static, grid, parity)
+        _static_ok(x, y, clear, env, static, grid, maps, parity)
         and _movers_ok(x, y, clear, env, n_check, movers, mover_pose, segments))
 
 
@@ -683,7 +800,7 @@ def _near_fixed(x, y, dist, ends, j):
 
 
 @njit
-def _place_movers(j, env, u, n_u, world, ends, obstacles, mover_pose, parity):
+def _place_movers(j, env, u, n_u, world, ends, obstacles, maps, mover_pose, parity):
     """Place env's movers (env = envs[j]) from ``u[0:]`` into mover_pose[env] and its
     ``obstacles`` (a box's outline as Obstacle.polygon() gives it): ``(status, p)``. A mover keeps
     cover_radius + world.clearance from a fixed start or goal (decided before its yaw is drawn)."""
@@ -706,7 +823,7 @@ def _place_movers(j, env, u, n_u, world, ends, obstacles, mover_pose, parity):
             x, y, p = _region_point(u, p, n_u, regions, cdf)
             if p < 0:
                 return NEED_MORE, p
-            if not _static_ok(x, y, static_clearance[i], static, grid, parity):
+            if not _static_ok(x, y, static_clearance[i], env, static, grid, maps, parity):
                 continue
             ok = True
             for q in range(i):
@@ -750,7 +867,7 @@ def _place_movers(j, env, u, n_u, world, ends, obstacles, mover_pose, parity):
 
 
 @njit
-def _sample_pair(j, env, u, p, n_u, n_check, world, ends, mover_pose, segments, out, parity):
+def _sample_pair(j, env, u, p, n_u, n_check, world, ends, maps, mover_pose, segments, out, parity):
     """A start pose and a goal d_min-d_max m from it, from ``u[p:]``, into out.start[j],
     out.goal[j]: the status."""
     regions = world.regions
@@ -767,7 +884,7 @@ def _sample_pair(j, env, u, p, n_u, n_check, world, ends, mover_pose, segments, 
             sx, sy, p = _region_point(u, p, n_u, regions, cdf)
             if p < 0:
                 return NEED_MORE
-            if _free_ok(sx, sy, clear, env, n_check, static, grid, movers, mover_pose, segments, parity):
+            if _free_ok(sx, sy, clear, env, n_check, static, grid, maps, movers, mover_pose, segments, parity):
                 found = True
                 break
         if not found:
@@ -776,7 +893,8 @@ def _sample_pair(j, env, u, p, n_u, n_check, world, ends, mover_pose, segments, 
             ok, gx, gy, p = _point_around(sx, sy, u, p, n_u, regions, d_min, d_max)
             if p < 0:
                 return NEED_MORE
-            if ok and _free_ok(gx, gy, clear, env, n_check, static, grid, movers, mover_pose, segments, parity):
+            if ok and _free_ok(gx, gy, clear, env, n_check, static, grid, maps, movers, mover_pose, segments,
+                               parity):
                 if p + 1 > n_u:
                     return NEED_MORE
                 out.start[j, 0] = sx
@@ -789,8 +907,8 @@ def _sample_pair(j, env, u, p, n_u, n_check, world, ends, mover_pose, segments, 
 
 
 @njit
-def _sample_free_end(j, env, u, p, n_u, n_check, start_free, ax, ay, world, ends, mover_pose, segments, out,
-                     parity):
+def _sample_free_end(j, env, u, p, n_u, n_check, start_free, ax, ay, world, ends, maps, mover_pose, segments,
+                     out, parity):
     """The free end for the fixed one at (ax, ay), from ``u[p:]``: a point d_min-d_max m from it
     (uniform distance and bearing) in the regions with clearance; a start (``start_free``, into
     out.start[j], with a uniform yaw) or a goal (into out.goal[j]). Returns the status."""
@@ -805,7 +923,7 @@ def _sample_free_end(j, env, u, p, n_u, n_check, start_free, ax, ay, world, ends
         ok, qx, qy, p = _point_around(ax, ay, u, p, n_u, regions, d_min, d_max)
         if p < 0:
             return NEED_MORE
-        if not (ok and _free_ok(qx, qy, clear, env, n_check, static, grid, movers, mover_pose, segments, parity)):
+        if not (ok and _free_ok(qx, qy, clear, env, n_check, static, grid, maps, movers, mover_pose, segments, parity)):
             continue
         if start_free:
             if p + 1 > n_u:
@@ -821,11 +939,12 @@ def _sample_free_end(j, env, u, p, n_u, n_check, start_free, ax, ay, world, ends
 
 
 @njit
-def _env_spawn(j, env, u, n_u, place_movers, sample_ends, placed, world, ends, obstacles, mover_pose, out, parity):
+def _env_spawn(j, env, u, n_u, place_movers, sample_ends, placed, world, ends, obstacles, maps, mover_pose, out,
+               parity):
     """:func:`spawn` of one env (env = envs[j]) from its uniforms ``u[:n_u]``: the status."""
     p = 0
     if place_movers:
-        status, p = _place_movers(j, env, u, n_u, world, ends, obstacles, mover_pose, parity)
+        status, p = _place_movers(j, env, u, n_u, world, ends, obstacles, maps, mover_pose, parity)
         if status != OK:
             return status
     if not sample_ends:
@@ -835,18 +954,20 @@ def _env_spawn(j, env, u, n_u, place_movers, sample_ends, placed, world, ends, o
     if ends.fixed_start or ends.fixed_goal:  # one end fixed (both fixed: nothing to sample)
         ax = ends.start[j, 0] if ends.fixed_start else ends.goal[j, 0]
         ay = ends.start[j, 1] if ends.fixed_start else ends.goal[j, 1]
-        return _sample_free_end(j, env, u, p, n_u, n_check, not ends.fixed_start, ax, ay, world, ends, mover_pose,
-                                segments, out, parity)
-    return _sample_pair(j, env, u, p, n_u, n_check, world, ends, mover_pose, segments, out, parity)
+        return _sample_free_end(j, env, u, p, n_u, n_check, not ends.fixed_start, ax, ay, world, ends, maps,
+                                mover_pose, segments, out, parity)
+    return _sample_pair(j, env, u, p, n_u, n_check, world, ends, maps, mover_pose, segments, out, parity)
 
 
 @njit_inline
-def spawn(envs, uniforms, n_uniforms, place_movers, sample_ends, placed, world, ends, obstacles, mover_pose, out):
+def spawn(envs, uniforms, n_uniforms, place_movers, sample_ends, placed, world, ends, obstacles, maps, mover_pose,
+          out):
     """Reset env envs[j] (K,) from its uniforms uniforms[j, :n_uniforms[j]] (K, U) in [0, 1).
 
     With ``place_movers`` its movers are placed (:class:`SpawnWorld` movers and placement):
     mover_pose[env] (N, M, 3) [x, y, yaw] and their outlines and circles in ``obstacles``
-    (:class:`Obstacles`). With ``sample_ends`` a start pose and goal (:class:`StartGoal`: one end
+    (:class:`Obstacles`), clear of the env's occupancy grid in ``maps`` (:class:`GridMaps`) as of the
+    static obstacles. With ``sample_ends`` a start pose and goal (:class:`StartGoal`: one end
     fixed, only the other) are drawn into :class:`Spawned` out.start[j], out.goal[j]. ``placed``
     (K,) bool: whether the env's movers are there (placed now or before) for the start/goal
     clearance. out.status[j] is OK, NEED_MORE (the uniforms ran out: retry with more),
@@ -854,7 +975,7 @@ def spawn(envs, uniforms, n_uniforms, place_movers, sample_ends, placed, world, 
     parity = np.zeros(max(world.static.n_outlines, 1), dtype=np.int64)
     for j in range(envs.shape[0]):
         out.status[j] = _env_spawn(j, envs[j], uniforms[j], n_uniforms[j], place_movers, sample_ends, placed[j],
-                                   world, ends, obstacles, mover_pose, out, parity)
+                                   world, ends, obstacles, maps, mover_pose, out, parity)
 
 
 # ------------------------------------------------------------------------------ entry points
@@ -875,12 +996,14 @@ def flat_fields(t) -> tuple:
 def sense_step_entry(envs, move, commands, max_steps,
                      pose, goal, last_cmd, steps, noise_key, scan_count,
                      segments, segment_height, outline, orientation, n_outlines, circles, circle_height,
+                     map_env_grid, map_blocked, map_clearance, map_size, map_frame, map_outside_blocks,
                      mount_height, slopes, beam_cos, beam_sin, noise_std, noise_table,
                      scan, obs, l_min, at_goal, collision, truncated):
-    """:func:`sense_step` (envs, move, commands, max_steps, ``*robots, *obstacles, *lidar, *out``)."""
+    """:func:`sense_step` (envs, move, commands, max_steps, ``*robots, *obstacles, *maps, *lidar, *out``)."""
     sense_step(envs, move, commands, max_steps,
                Robots(pose, goal, last_cmd, steps, noise_key, scan_count),
                Obstacles(segments, segment_height, outline, orientation, n_outlines, circles, circle_height),
+               GridMaps(map_env_grid, map_blocked, map_clearance, map_size, map_frame, map_outside_blocks),
                Lidar(mount_height, slopes, beam_cos, beam_sin, noise_std, noise_table),
                StepOutputs(scan, obs, l_min, at_goal, collision, truncated))
 
@@ -894,9 +1017,10 @@ def spawn_entry(envs, uniforms, n_uniforms, place_movers, sample_ends, placed,
                 half_x, half_y, height, static_clearance, spacing,
                 fixed_start, fixed_goal, start, goal, d_min, d_max,
                 segments, segment_height, outline, orientation, n_outlines, circles, circle_height,
+                map_env_grid, map_blocked, map_clearance, map_size, map_frame, map_outside_blocks,
                 mover_pose, spawned_start, spawned_goal, status):
     """:func:`spawn` (envs, uniforms, n_uniforms, place_movers, sample_ends, placed,
-    ``*flat_fields(world), *ends, *obstacles, mover_pose, *out``)."""
+    ``*flat_fields(world), *ends, *obstacles, *maps, mover_pose, *out``)."""
     world = SpawnWorld(regions, cdf, clearance,
                        StaticMap(static_segments, static_outline, static_n_outlines, static_circles),
                        ClearanceGrid(grid_values, grid_x0, grid_y0, grid_cell, grid_margin),
@@ -905,4 +1029,5 @@ def spawn_entry(envs, uniforms, n_uniforms, place_movers, sample_ends, placed,
     spawn(envs, uniforms, n_uniforms, place_movers, sample_ends, placed, world,
           StartGoal(fixed_start, fixed_goal, start, goal, d_min, d_max),
           Obstacles(segments, segment_height, outline, orientation, n_outlines, circles, circle_height),
+          GridMaps(map_env_grid, map_blocked, map_clearance, map_size, map_frame, map_outside_blocks),
           mover_pose, Spawned(spawned_start, spawned_goal, status))

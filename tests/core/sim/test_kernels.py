@@ -303,9 +303,10 @@ def test_python_fallback_matches_compiled():
         out = kernels.Spawned(np.zeros((2, 3)), np.zeros((2, 2)), np.zeros(2, dtype=np.int64))
         lead = (idx, u, np.array([400, 400]), True, True, np.ones(2, dtype=bool))
         if compiled:
-            kernels.spawn_entry(*lead, *kernels.flat_fields(sim._spawn_world), *ends, *obstacles, sim.mover_pose, *out)
+            kernels.spawn_entry(*lead, *kernels.flat_fields(sim._spawn_world), *ends, *obstacles, *sim.grids.maps,
+                                sim.mover_pose, *out)
         else:
-            kernels.spawn.py_func(*lead, sim._spawn_world, ends, obstacles, sim.mover_pose, out)
+            kernels.spawn.py_func(*lead, sim._spawn_world, ends, obstacles, sim.grids.maps, sim.mover_pose, out)
         outs.append((*out, sim.mover_pose.copy(), sim.segs.copy()))
     for x, y in zip(*outs):
         assert np.array_equal(x, y)
@@ -314,6 +315,7 @@ def test_python_fallback_matches_compiled():
         tuples = (kernels.Robots(sim.pose, sim.goal, sim.last_cmd, sim.steps, sim._keys, sim._counters),
                   kernels.Obstacles(sim.segs, sim.seg_h, sim.shape, sim._orient, sim._n_shapes, sim.circles,
                                     sim.circ_h),
+                  sim.grids.maps,
                   kernels.Lidar(0.3, sim._slopes, kernels.BEAM_COS, kernels.BEAM_SIN, 0.01, sim._table),
                   kernels.StepOutputs(sim.scan, sim.obs, sim._lmin, sim._f_goal, sim._f_coll, sim._f_trunc))
         with np.errstate(over="ignore"):  # the uint64 hashing wraps by design
@@ -342,8 +344,10 @@ def test_entries_take_the_named_tuples_fields_in_order():
         assert len(params) == len(want) and all(p == f or p.endswith("_" + f) for p, f in zip(params, want)), (
             params, want)
 
-    check(kernels.sense_step_entry, 4, [kernels.Robots, kernels.Obstacles, kernels.Lidar, kernels.StepOutputs])
-    check(kernels.spawn_entry, 6, [kernels.SpawnWorld, kernels.StartGoal, kernels.Obstacles, "mover_pose",
+    check(kernels.sense_step_entry, 4, [kernels.Robots, kernels.Obstacles, kernels.GridMaps, kernels.Lidar,
+                                        kernels.StepOutputs])
+    check(kernels.spawn_entry, 6, [kernels.SpawnWorld, kernels.StartGoal, kernels.Obstacles, kernels.GridMaps,
+                                   "mover_pose",
                                    kernels.Spawned])
     sim = BatchSim("training_arena", 1)
     sim.reset(seeds=[0])
