@@ -90,6 +90,8 @@ BEAM_SIN = np.sin(BEAM_ANGLES)
 ETA_DELTA32 = np.float32(ETA_DELTA)
 BODY2 = ROBOT_RADIUS * ROBOT_RADIUS  # sqrt(x) < 0.25 <=> x < 0.0625 (exact: 0.25 ** 2 is exact)
 BAG = 9  # beams per bag
+SKIP_SLACK = 1.0  # cells: how much less than a cell's clearance a beam may jump from it (>= 0.92)
+SKIP_MIN = 1.0  # cells: the least jump worth taking
 GRID_HEIGHT = DEFAULT_HEIGHT  # m, the height of a grid cell's wall, as the 3-D lidar sees it
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -343,37 +345,58 @@ def grid_clearance_at(x, y, g, maps):
 def _grid_cast(x, y, beam_x, beam_y, ranges, g, maps, z0, slopes, flat):
     """Lower ``ranges`` (B,) to the hits of a DDA walk (Amanatides & Woo) of each beam through grid
     g's cells from (x, y), as worlds.cast_grid computes them: the distance at which a beam enters
-    its first blocked cell (0 from inside one); a beam stops walking at its current range."""
+    its first blocked cell (0 from inside one); a beam stops walking at its current range.
+
+    Free space is skipped by the clearance field: no blocked cell is nearer to a point of a cell
+    than its clearance less :data:`SKIP_SLACK` cells (the field is a cell centre's distance to the
+    nearest blocked cell centre less half a cell: off by at most half a diagonal at either end),
+    so a beam jumps that far and walks on from the cell it lands in, meeting the same first
+    blocked cell (its entry found from the landing point: equal to rounding)."""
     h = maps.size[g, 0]
     w = maps.size[g, 1]
     c = maps.frame[g, 2]
     s = maps.frame[g, 3]
     res = maps.frame[g, 4]
+    inv_res = 1.0 / res
     blocked = maps.blocked[g]
+    clear = maps.clearance[g]
     outside_blocks = maps.outside_blocks[g]
     gx, gy = _grid_point(x, y, g, maps)
-    ix0 = math.floor(gx)
-    iy0 = math.floor(gy)
-    start_blocked = blocked[min(max(int(iy0) + 1, 0), h + 1), min(max(int(ix0) + 1, 0), w + 1)]
-    if start_blocked:
+    ix0 = int(math.floor(gx))
+    iy0 = int(math.floor(gy))
+    if blocked[min(max(iy0 + 1, 0), h + 1), min(max(ix0 + 1, 0), w + 1)]:
         if flat or _visible(0.0, GRID_HEIGHT, z0, slopes):
             for r in range(ranges.shape[0]):
                 ranges[r] = 0.0
         return
-    t_end = MAX_RANGE / res
+    t_end = MAX_RANGE * inv_res
     for r in range(ranges.shape[0]):
         ux = c * beam_x[r] + s * beam_y[r]  # the beam in the grid's frame
         uy = -s * beam_x[r] + c * beam_y[r]
-        ix = int(ix0)
-        iy = int(iy0)
+        ix = ix0
+        iy = iy0
         sx = 1 if ux > 0.0 else -1
         sy = 1 if uy > 0.0 else -1
         dtx = 1.0 / abs(ux) if ux != 0.0 else np.inf
         dty = 1.0 / abs(uy) if uy != 0.0 else np.inf
         tx = ((ix + 1 - gx) if ux > 0.0 else (gx - ix)) * dtx if ux != 0.0 else np.inf
         ty = ((iy + 1 - gy) if uy > 0.0 else (gy - iy)) * dty if uy != 0.0 else np.inf
-        t_cut = ranges[r] / res  # nothing farther than the current range can lower it
+        t_cut = ranges[r] * inv_res  # nothing farther than the current range can lower it
+        t = 0.0
         while True:
+            if ix >= 0 and iy >= 0 and ix < w and iy < h:
+                skip = clear[iy, ix] * inv_res - SKIP_SLACK
+                if skip > SKIP_MIN:  # jump through free space, then walk on from the landing cell
+                    t += skip
+                    if not t < t_end or t > t_cut:
+                        break
+                    qx = gx + t * ux
+                    qy = gy + t * uy
+                    ix = int(math.floor(qx))
+                    iy = int(math.floor(qy))
+                    tx = t + ((ix + 1 - qx) if ux > 0.0 else (qx - ix)) * dtx if ux != 0.0 else np.inf
+                    ty = t + ((iy + 1 - qy) if uy > 0.0 else (qy - iy)) * dty if uy != 0.0 else np.inf
+                    continue
             if tx <= ty:
                 t = tx
                 ix += sx

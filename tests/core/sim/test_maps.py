@@ -178,3 +178,16 @@ def test_expertnav_train_runs_on_a_map_world(arena_map, tmp_path):
     assert main(["train", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 0
     done = json.loads((tmp_path / "run" / "done.json").read_text())
     assert done["step"] == 200 and done["updates"] > 0
+
+
+def test_grid_kernel_matches_cast_grid_on_a_building_floor():
+    """On a generated floor rasterized at 5 cm (halls where beams jump far by the clearance field,
+    furniture, thin walls), the simulator's scans are cast_grid's to rounding."""
+    from expertnav.bench.sim import building_map_world
+
+    world = building_map_world(seed=3, size=(20.0, 15.0))
+    sim = BatchSim(world, 64, SimConfig(lidar_noise=0.0))
+    sim.reset(seeds=range(64))
+    ref = cast_grid(world.grid, sim.pose, BEAM_ANGLES, MAX_RANGE)
+    assert (ref > 2.0).mean() > 0.2  # long beams: the skipping is exercised
+    np.testing.assert_allclose(sim.scan, ref, rtol=0, atol=1e-9)
