@@ -1,6 +1,6 @@
 """Simulator benchmark: env-steps/s of our single env, batched env (N = 16, 64, 256) and IR-SIM.
 
-    .venv/bin/python benchmarks/bench_sim.py [--seconds 3] [--no-irsim] [--out benchmarks/results/sim.json]
+    .venv/bin/python benchmarks/bench_sim.py [--seconds 3] [--no-irsim] [--world W] [--out benchmarks/results/sim.json]
 
 Prints the same JSON object as ``expertnav bench sim --json`` and writes it, with the raw counts
 of every measurement and a description of the machine, to ``--out``.
@@ -39,7 +39,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=3.0, help="time per measurement, s")
     p.add_argument("--no-irsim", action="store_true", help="skip IR-SIM (ratios are then null)")
-    p.add_argument("--world", default="training_arena")
+    p.add_argument("--world", default="training_arena",
+                   help="a world name or file, or building_map (a 60 m x 40 m floor as a 0.05 m grid)")
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "sim.json"))
     a = p.parse_args(argv)
 

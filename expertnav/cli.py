@@ -92,7 +92,7 @@ def _positive_float(text: str) -> float:
 def _bench_sim(a):
     from expertnav.bench.sim import run_sim_bench
 
-    res = run_sim_bench(seconds=a.seconds, include_irsim=not a.no_irsim)
+    res = run_sim_bench(seconds=a.seconds, include_irsim=not a.no_irsim, world=a.world)
     print(json.dumps(res) if a.json else json.dumps(res, indent=2))
 
 
@@ -285,6 +285,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true")
     s.add_argument("--seconds", type=float, default=3.0, help="time per measurement")
     s.add_argument("--no-irsim", action="store_true")
+    s.add_argument("--world", default="training_arena",
+                   help="a world name or file, or building_map (a 60 m x 40 m floor as a 0.05 m occupancy grid)")
     s.set_defaults(fn=_bench_sim)
     s = b.add_parser("train", help="updates/s at batch 42: ours, naive PyTorch, SB3")
     s.add_argument("--json", action="store_true")

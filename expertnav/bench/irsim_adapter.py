@@ -23,6 +23,9 @@ How the scene maps (IR-SIM 2.x, 2-D projection):
   drawn from a seeded generator (clear of the static obstacles, of each other and of the
   robot's start poses) and added as static ``rectangle``/``circle`` obstacles.
 - heights are ignored: IR-SIM's 2-D lidar sees every obstacle.
+- a world over an occupancy grid (``World.grid``, not turned): the grid's blocked cells as IR-SIM's
+  ``obstacle_map``, a grayscale PNG (black blocked, white free; IR-SIM takes the image's rows
+  top-down and spreads it over the world's ``width`` x ``height``), ``offset`` = the map's origin.
 
 IR-SIM prints backend probing on import and logs through loguru to ``sys.stdout``; both are
 kept off stdout here (``expertnav bench sim --json`` prints its JSON there), and matplotlib is
@@ -44,7 +47,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 
 from expertnav.core.constants import BEAM_ANGLES_DEG, DT, MAX_RANGE, N_BEAMS, ROBOT_RADIUS
-from expertnav.core.worlds import Mover, Obstacle, World, load_world
+from expertnav.core.worlds import Mover, Obstacle, OccupancyGrid, World, clearance_grid, load_world
 
 #: The constant command of the benchmark, (v m/s, w rad/s): a circle of 2.5 m radius.
 DEFAULT_COMMAND = (0.5, 0.2)
@@ -90,9 +93,11 @@ def _mover_radius(m: Mover) -> float:
 
 
 def _sample_free(world: World, geoms: list, rng: np.random.Generator, clear: float,
-                 avoid: Sequence[tuple[float, float, float]] = (), tries: int = 20000) -> tuple[float, float]:
-    """A point in the spawn regions with ``clear`` m to every geometry and, for every
-    ``(x, y, r)`` of ``avoid``, at least ``r`` m from ``(x, y)``."""
+                 avoid: Sequence[tuple[float, float, float]] = (), tries: int = 20000,
+                 grid_clear: Optional[np.ndarray] = None) -> tuple[float, float]:
+    """A point in the spawn regions with ``clear`` m to every geometry (and by ``grid_clear``, the
+    clearance field of ``world.grid``, to its blocked cells) and, for every ``(x, y, r)`` of
+    ``avoid``, at least ``r`` m from ``(x, y)``."""
     from shapely.geometry import Point
     from shapely.strtree import STRtree
 
@@ -103,6 +108,8 @@ def _sample_free(world: World, geoms: list, rng: np.random.Generator, clear: flo
         r = regions[rng.choice(len(regions), p=area / area.sum())]
         x, y = rng.uniform(r[0], r[2]), rng.uniform(r[1], r[3])
         if any(math.hypot(x - ax, y - ay) < ar for ax, ay, ar in avoid):
+            continue
+        if grid_clear is not None and world.grid.lookup(grid_clear, [x, y], 0.0) < clear:
             continue
         if tree is not None:
             p = Point(x, y)
@@ -130,6 +137,7 @@ def scene_layout(world: World, seed: int = 0, n_starts: int = 8,
     """
     rng = np.random.default_rng(seed)
     geoms = [_shapely_obstacle(o) for o in world.obstacles]
+    grid_clear = clearance_grid(world.grid) if world.grid is not None else None
     clear = max(world.spawn.clearance, ROBOT_RADIUS + 0.05)
     if start is None and world.start is not None:
         start = world.start
@@ -138,7 +146,7 @@ def scene_layout(world: World, seed: int = 0, n_starts: int = 8,
     else:
         starts = []
         for _ in range(n_starts):
-            x, y = _sample_free(world, geoms, rng, clear)
+            x, y = _sample_free(world, geoms, rng, clear, grid_clear=grid_clear)
             starts.append((x, y, float(rng.uniform(-math.pi, math.pi))))
     movers: list[Obstacle] = []
     placed: list[tuple[float, float, float]] = []  # (x, y, radius) of the movers so far
@@ -147,7 +155,7 @@ def scene_layout(world: World, seed: int = 0, n_starts: int = 8,
         for _ in range(m.count):
             avoid = [(x, y, r + clear + 0.1) for x, y, _ in starts]
             avoid += [(x, y, r + pr + 0.8) for x, y, pr in placed]
-            x, y = _sample_free(world, geoms, rng, r + 0.3, avoid=avoid)
+            x, y = _sample_free(world, geoms, rng, r + 0.3, avoid=avoid, grid_clear=grid_clear)
             ob = _mover_obstacle(m, x, y, float(rng.uniform(-math.pi, math.pi)))
             movers.append(ob)
             geoms.append(_shapely_obstacle(ob))
@@ -172,9 +180,21 @@ def _irsim_obstacle(ob: Obstacle) -> dict[str, Any]:
             "state": [0.0, 0.0, 0.0]}
 
 
-def irsim_config(world: World, start: Sequence[float], movers: Sequence[Obstacle] = ()) -> dict[str, Any]:
+def write_obstacle_image(grid: OccupancyGrid, path: str | os.PathLike) -> None:
+    """``grid``'s blocked cells as IR-SIM's obstacle map image: a grayscale PNG, black blocked,
+    white free, the image's top row the grid's top (its last row)."""
+    from PIL import Image
+
+    if grid.origin[2] != 0.0:
+        raise ValueError("IR-SIM's obstacle map cannot be turned: the grid's origin yaw must be 0")
+    Image.fromarray(np.where(grid.blocked[::-1], 0, 255).astype(np.uint8)).save(path)
+
+
+def irsim_config(world: World, start: Sequence[float], movers: Sequence[Obstacle] = (),
+                 obstacle_map: Optional[str] = None) -> dict[str, Any]:
     """IR-SIM's world mapping (the content of its YAML file) for ``world`` with the robot at
-    ``start`` [x, y, yaw] and ``movers`` placed as static obstacles."""
+    ``start`` [x, y, yaw], ``movers`` placed as static obstacles and ``obstacle_map`` (the path of
+    :func:`write_obstacle_image` of ``world.grid``)."""
     w, h = (float(v) for v in world.size)
     robot = {
         "kinematics": {"name": "diff"},
@@ -194,9 +214,10 @@ def irsim_config(world: World, start: Sequence[float], movers: Sequence[Obstacle
         }],
     }
     obstacles = [_irsim_obstacle(o) for o in tuple(world.obstacles) + tuple(movers)]
+    extra = {"obstacle_map": str(obstacle_map)} if obstacle_map is not None else {}
     return {
-        "world": {"width": w, "height": h, "offset": [0.0, 0.0], "step_time": float(DT),
-                  "collision_mode": "stop", "control_mode": "auto"},
+        "world": {"width": w, "height": h, "offset": [float(v) for v in world.origin], "step_time": float(DT),
+                  "collision_mode": "stop", "control_mode": "auto", **extra},
         "robot": [robot],
         "obstacle": obstacles,
     }
@@ -252,16 +273,18 @@ def make_irsim_env(world: World | str = "training_arena", seed: int = 0, start: 
     layout = scene_layout(world, seed=seed, n_starts=n_starts, start=start)
     if movers is not None:
         layout = dataclasses.replace(layout, movers=tuple(movers))
-    cfg = irsim_config(world, layout.starts[0], layout.movers)
-    fd, path = tempfile.mkstemp(prefix=f"irsim_{world.name}_", suffix=".yaml")
-    try:
-        with os.fdopen(fd, "w") as f:
+    with tempfile.TemporaryDirectory(prefix=f"irsim_{world.name}_") as tmp:
+        image = None
+        if world.grid is not None:
+            image = os.path.join(tmp, "obstacles.png")
+            write_obstacle_image(world.grid, image)
+        cfg = irsim_config(world, layout.starts[0], layout.movers, image)
+        path = os.path.join(tmp, "world.yaml")
+        with open(path, "w") as f:
             yaml.safe_dump(cfg, f, sort_keys=False)
         # loguru binds its console sink to the sys.stdout of this moment: send it to stderr
         with contextlib.redirect_stdout(sys.stderr):
             env = irsim.make(path, headless=True, display=False, save_ani=False, log_level=_LOG_LEVEL, seed=seed)
-    finally:
-        os.unlink(path)
     lidar = env.robot.lidar
     if lidar is None or lidar.number != N_BEAMS:
         raise RuntimeError(f"IR-SIM built no {N_BEAMS}-beam lidar for {world.source}")
@@ -270,7 +293,8 @@ def make_irsim_env(world: World | str = "training_arena", seed: int = 0, start: 
 
 def _outside(world: World, state: np.ndarray) -> bool:
     x, y = float(state[0, 0]), float(state[1, 0])
-    return not (0.0 <= x <= world.size[0] and 0.0 <= y <= world.size[1])
+    x0, y0, x1, y1 = world.bounds
+    return not (x0 <= x <= x1 and y0 <= y <= y1)
 
 
 class IrsimRunner:

@@ -11,6 +11,10 @@ All measured in one process on the same world:
 - ``irsim``: IR-SIM on the same obstacles, robot and 180-beam lidar, stepped with a constant
   command (see :mod:`expertnav.bench.irsim_adapter`).
 
+The world is a bundled world (or a world file), or :data:`BUILDING_MAP`: a building-sized
+occupancy grid (:func:`building_map_world`, a 60 m x 40 m generated floor rasterized at 0.05 m,
+1200 x 800 cells) with no drawn obstacles, which IR-SIM loads as its obstacle map (an image).
+
 Random actions are drawn up front (a fixed block cycled through) so the generator's cost is not
 timed. Every contender is built and warmed up first (the Numba kernel compiles on its first
 call); then the contenders run in turn for ``rounds`` rounds of ``seconds / rounds`` each, so
@@ -21,20 +25,35 @@ in the time. The rate of a contender is its steps over its timed seconds, all ro
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any, Optional, Sequence
 
 import numpy as np
 
-from expertnav.core.worlds import World, load_world
+from expertnav.core.worlds import DEFAULT_RESOLUTION, World, generate_building, load_world, rasterize
 
 BATCH_SIZES = (16, 64, 256)
+BUILDING_MAP = "building_map"  #: the world name of :func:`building_map_world`
 ENV_ID = "expertnav/Nav-v0"
 _ACTION_BLOCK = 1024  # random actions drawn up front, cycled through
 
 
+def building_map_world(seed: int = 0, size: tuple[float, float] = (60.0, 40.0),
+                       resolution: float = DEFAULT_RESOLUTION) -> World:
+    """A map world the size of a building: the floor :func:`generate_building` draws for ``seed``
+    and ``size`` (m), rasterized at ``resolution`` m per cell, as the world's only obstacles (its
+    grid), with the floor's spawn regions and plan."""
+    floor = generate_building(seed, size=tuple(size))
+    grid = rasterize(floor, resolution)
+    return dataclasses.replace(floor, name=f"{BUILDING_MAP}_{size[0]:g}x{size[1]:g}", obstacles=(), grid=grid,
+                               source=f"<{BUILDING_MAP} seed {seed}>")
+
+
 def _world_arg(world: World | str) -> World:
-    return world if isinstance(world, World) else load_world(world)
+    if isinstance(world, World):
+        return world
+    return building_map_world() if world == BUILDING_MAP else load_world(world)
 
 
 class _Runner:

@@ -135,3 +135,28 @@ def test_training_arena_builds():
         assert len(s.env.obstacle_list) == len(world.obstacles) + sum(m.count for m in world.movers)
     finally:
         s.close()
+
+
+def test_a_map_world_is_irsims_obstacle_map():
+    """A 4 m x 3 m map at 0.05 m with its corner at (-2, -1) and walls 2 cells thick: IR-SIM (the
+    map as its obstacle image, offset to the origin) and our simulator read the wall ahead of a
+    robot at (0, 0.5) facing +x, 1.9 m away, to within two cells."""
+    from expertnav.bench.sim import building_map_world
+    from expertnav.core.sim import BatchSim
+    from expertnav.core.worlds import OccupancyGrid, World
+
+    data = np.zeros((60, 80), np.int8)
+    data[:2], data[-2:], data[:, :2], data[:, -2:] = 100, 100, 100, 100
+    grid = OccupancyGrid(data, 0.05, (-2.0, -1.0, 0.0))
+    world = World(name="site", size=(4.0, 3.0), obstacles=(), origin=(-2.0, -1.0), grid=grid)
+    s = make_irsim_env(world, start=(0.0, 0.5, 0.0))
+    try:
+        assert s.config["world"]["offset"] == [-2.0, -1.0] and s.config["world"]["obstacle_map"].endswith(".png")
+        ahead = s.ranges()[88:92].min()
+    finally:
+        s.close()
+    sim = BatchSim(world, 1)
+    sim.reset(start=[[0.0, 0.5, 0.0]], goal=[[1.0, 0.5]])
+    assert abs(ahead - 1.9) <= 0.1 and abs(sim.scan[0, 88:92].min() - 1.9) <= 0.1
+    floor = building_map_world(size=(20.0, 15.0))
+    assert floor.obstacles == () and floor.grid.shape == (300, 400) and floor.grid.blocked.any()
