@@ -211,7 +211,8 @@ class EnvConfig:
     """The training environment."""
 
     world: str = "training_arena"
-    """World name (a YAML file under expertnav/core/worlds/) or a path to a world file."""
+    """World name (a YAML file under expertnav/core/worlds/), a path to a world file or map_server
+    map, or 'generated' (a new generated floor at every env reset)."""
     num_envs: int = 4
     """Environments stepped together in one batch."""
     goal_distance: Optional[tuple[float, float]] = None

@@ -31,6 +31,7 @@ from expertnav.core.geometry import (Primitives, inside_shapes, mover_obstacle, 
 from expertnav.core.obs import wrap_angle  # numpy only, shared with the runtime (expertnav.core.obs)
 from expertnav.core.sim import kernels
 from expertnav.core.sim.lidar import bag_scan, cast_numpy, channel_slopes
+from expertnav.core.sim.floors import Floors
 from expertnav.core.sim.maps import GridStack
 from expertnav.core.sim.noise import gaussian, normal_table, seed_key
 from expertnav.core.sim.spawn import SpawnError, spawn_grid
@@ -199,7 +200,9 @@ class BatchSim:
         self._orient = np.concatenate([_outline_orientation(static.segs, static.shape, static.n_shapes),
                                        np.ones(4 * n_box, dtype=np.int64)])
         self._table = normal_table()
-        self.grids = GridStack.of_world(self.world, n)  # the map under the world (World.grid), if any
+        # the map under the world (World.grid), if any; or a new generated floor per reset (World.floors)
+        self.floors = Floors(self.world.floors, n) if self.world.floors is not None else None
+        self.grids = self.floors.grids if self.floors is not None else GridStack.of_world(self.world, n)
         self._all = np.arange(n, dtype=np.int64)
         # state
         self.pose = np.zeros((n, 3))
@@ -248,6 +251,8 @@ class BatchSim:
         st = {k: np.array(getattr(self, k), copy=True) for k in self._STATE}
         st["rngs"] = [r.bit_generator.state for r in self._rngs]
         st["goal_distance"] = tuple(self.goal_distance)
+        if self.floors is not None:
+            st["floor_seed"] = self.floors.seed.copy()
         return st
 
     def load_state_dict(self, st: dict) -> None:
@@ -260,6 +265,8 @@ class BatchSim:
         for r, s in zip(self._rngs, st["rngs"]):
             r.bit_generator.state = s
         self.goal_distance = tuple(st["goal_distance"])
+        if self.floors is not None:
+            self.floors.restore(st["floor_seed"])
 
     def layout(self, k: int) -> list[Obstacle]:
         """The movers of env k as placed, as static obstacles (for demo headers and replays)."""
@@ -349,6 +356,8 @@ class BatchSim:
             start = np.tile(np.asarray(w.start, dtype=np.float64), (idx.size, 1))
         if goal is None and w.goal is not None:
             goal = np.tile(np.asarray(w.goal, dtype=np.float64), (idx.size, 1))
+        if self.floors is not None:  # a new floor per env, and a start and goal the planner joins on it
+            start, goal = self._new_floors(idx, start, goal)
         sample = start is None or goal is None
         movers = bool(place_movers and self.movers)
         if movers or sample:
@@ -359,6 +368,23 @@ class BatchSim:
         self.last_cmd[idx] = 0.0
         self._sense(idx)
         return self.obs
+
+    def _new_floors(self, idx: np.ndarray, start: Optional[np.ndarray],
+                    goal: Optional[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Draw a new floor for each env of ``idx`` (:mod:`expertnav.core.sim.floors`) and, where
+        neither end is fixed, its task's start and goal as the fixed ends of the reset."""
+        task = start is None and goal is None
+        lo, hi = self.goal_distance
+        clear = float(self.world.spawn.clearance)
+        tasks = [self.floors.draw(k, self._rngs[k], (lo, hi), clear, task) for k in idx.tolist()]
+        if not task:
+            return start, goal
+        return (np.array([t.start for t in tasks], dtype=np.float64).reshape(-1, 3),
+                np.array([t.goal for t in tasks], dtype=np.float64).reshape(-1, 2))
+
+    def floor(self, k: int) -> Optional[World]:
+        """Env k's current generated floor (a drawn World, obstacles and plan), or None."""
+        return None if self.floors is None else self.floors.worlds[k]
 
     def _sense(self, idx: np.ndarray) -> None:
         """Ray cast, add noise, bag and build observations for envs ``idx``."""

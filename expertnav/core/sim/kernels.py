@@ -132,7 +132,7 @@ class GridMaps(NamedTuple):
     env_grid: np.ndarray  #: (N,) int64: the grid env k is in, -1 for none
     #: (G, H + 2, W + 2) bool: grid g's blocked cells at [1:h + 1, 1:w + 1], a ring of outside_blocks round them
     blocked: np.ndarray
-    clearance: np.ndarray  #: (G, H, W) clearance of each cell centre (worlds.clearance_grid), m
+    clearance: np.ndarray  #: (G, H, W) float32 clearance of each cell centre (worlds.clearance_grid), m
     size: np.ndarray  #: (G, 2) int64 (h, w): grid g's rows and columns
     #: (G, 5) [x0, y0, cos yaw, sin yaw, resolution]: grid g's origin (map_server's) and cell size, m
     frame: np.ndarray

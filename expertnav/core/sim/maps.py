@@ -47,7 +47,7 @@ class GridStack:
         self.maps = kernels.GridMaps(
             env_grid=np.ascontiguousarray(env_grid, dtype=np.int64),
             blocked=np.zeros((n_slots, h + 2, w + 2), dtype=np.bool_),
-            clearance=np.zeros((n_slots, h, w)),
+            clearance=np.zeros((n_slots, h, w), dtype=np.float32),
             size=np.zeros((n_slots, 2), dtype=np.int64),
             frame=np.zeros((n_slots, 5)),
             outside_blocks=np.zeros(n_slots, dtype=np.bool_))
@@ -75,6 +75,7 @@ class GridStack:
                              f"{m.blocked.shape[2] - 2}")
         m.blocked[k] = grid.outside_blocks
         m.blocked[k, 1:h + 1, 1:w + 1] = grid.blocked
+        # float32, as the stack holds it (a stack of floors is large)
         m.clearance[k, :h, :w] = clearance_grid(grid) if clearance is None else clearance
         m.size[k] = (h, w)
         x0, y0, yaw = grid.origin

@@ -33,6 +33,11 @@ or, instead of size, obstacles, spawn and building, a generated floor (:func:`ge
     generated: {seed: 7, size: [30, 30]}   # and any other BuildingParams field
     movers: [...]                 # optional, as above
 
+or a new generated floor at every env reset (:func:`floors_world`; the name ``generated`` is this
+with the default parameters), drawn by the simulator from each env's seed::
+
+    generated: {per_reset: true, size: [20, 20]}   # no seed; any other BuildingParams field
+
 ``load_world`` also takes a map_server map's own YAML file (a world whose static geometry is the
 map). ``load_world(name_or_path)`` validates the file and raises :class:`WorldError`, one line naming
 the file, the key and what was expected.
@@ -91,6 +96,9 @@ class World:
     origin: tuple[float, float] = (0.0, 0.0)  #: lower-left corner of the map, m
     grid: Optional[OccupancyGrid] = None  #: a map_server map under the world (its static cells)
     building: Optional[Building] = None  #: the floor plan (rooms, corridors, doors), if the world has one
+    #: a new generated floor per env reset, drawn with these parameters by the simulator (the world
+    #: itself, :func:`floors_world`, has no obstacles: only the floors' extent and spawn rules)
+    floors: Optional[BuildingParams] = None
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
@@ -308,21 +316,47 @@ def building_params(spec: Any, where: str = "generated") -> tuple[int, BuildingP
 
 
 def _generated(data: dict, w: str) -> World:
-    """A world file whose floor is generated: ``generated: {seed: S, ...}`` (and name, movers)."""
+    """A world file whose floor is generated: ``generated: {seed: S, ...}`` (and name, movers), or
+    ``generated: {per_reset: true, ...}`` (a floor per env reset: :func:`floors_world`)."""
     others = set(data) - _GENERATED_KEYS
     if others:
         raise WorldError(f"{w}: {sorted(others)}: a generated world draws its own floor; beside 'generated' give "
                          f"only some of {sorted(_GENERATED_KEYS - {'generated'})}")
-    seed, params = building_params(data["generated"], f"{w}: generated")
-    name = data.get("name", f"building_{seed}")
+    spec = data["generated"]
+    per_reset = False
+    if isinstance(spec, dict) and "per_reset" in spec:
+        per_reset = spec["per_reset"]
+        if not isinstance(per_reset, bool):
+            raise WorldError(f"{w}: generated.per_reset: expected true or false, got {per_reset!r}")
+        spec = {k: v for k, v in spec.items() if k != "per_reset"}
+        if per_reset and "seed" in spec:
+            raise WorldError(f"{w}: generated.seed: a floor per reset is drawn from each env's seed; leave seed out")
+    seed, params = building_params({**spec, "seed": 0} if per_reset else spec, f"{w}: generated")
+    name = data.get("name", GENERATED if per_reset else f"building_{seed}")
     if not isinstance(name, str):
         raise WorldError(f"{w}: name: expected a string")
     mv = data.get("movers", []) or []
     if not isinstance(mv, list):
         raise WorldError(f"{w}: movers: expected a list")
+    movers = tuple(_mover(m, f"{w}: movers[{i}]") for i, m in enumerate(mv))
+    if per_reset:
+        return floors_world(params, name=name, movers=movers, source=w)
     world = generate_building(seed, params)
-    return dataclasses.replace(world, name=name, source=w,
-                               movers=tuple(_mover(m, f"{w}: movers[{i}]") for i, m in enumerate(mv)))
+    return dataclasses.replace(world, name=name, source=w, movers=movers)
+
+
+GENERATED = "generated"  #: the world name of a new default generated floor per reset
+
+
+def floors_world(params: Optional[BuildingParams] = None, name: str = GENERATED, movers: tuple[Mover, ...] = (),
+                 source: str = GENERATED) -> World:
+    """A world whose floor the simulator draws anew at every env reset (``World.floors``):
+    :func:`generate_building` with ``params`` (default :class:`BuildingParams`) and a seed from the
+    env's generator. The world holds the floors' extent ([0, W] x [0, H]), its spawn rules
+    (``spawn_clearance``, ``goal_distance``) and ``movers``; no obstacles of its own."""
+    p = params or BuildingParams()
+    return World(name=name, size=p.size, obstacles=(), movers=movers,
+                 spawn=Spawn(clearance=p.spawn_clearance, goal_distance=p.goal_distance), source=source, floors=p)
 
 
 def generate_building(seed: int, params: Optional[BuildingParams] = None, **overrides) -> World:
@@ -399,7 +433,9 @@ def read_world_yaml(path: Path) -> Any:
 
 def load_world(name_or_path: str | Path) -> World:
     """Load and validate a world by bundled name or path: a world file, or a map_server map's YAML
-    file (:func:`world_from_map`)."""
+    file (:func:`world_from_map`); ``'generated'``: a new generated floor per reset (:func:`floors_world`)."""
+    if str(name_or_path) == GENERATED:
+        return floors_world()
     path = world_path(name_or_path)
     data = read_world_yaml(path)
     if is_map_yaml(data):
@@ -422,6 +458,8 @@ def world_to_data(world: World, description: Optional[str] = None) -> dict:
     map is refused (ValueError): its map is a file of its own."""
     if world.grid is not None:
         raise ValueError(f"{world.name}: a world over a map_server map is not written as a world file")
+    if world.floors is not None:
+        raise ValueError(f"{world.name}: a floor per reset has no one floor to write")
     if world.origin != (0.0, 0.0):
         raise ValueError(f"{world.name}: a drawn world starts at (0, 0), got origin {world.origin}")
     data: dict[str, Any] = {"name": world.name}
