@@ -14,6 +14,10 @@ symmetrically for a fixed goal) only the other end is drawn, at a distance unifo
 clearance (up to 25600 candidates). With a fixed start or goal, a mover also keeps ``r`` plus
 ``spawn.clearance`` between its centre and each fixed point.
 
+On an env over an occupancy grid (a map world, or a generated floor per reset) a start, goal or
+mover also needs its clearance from the grid's blocked cells, read off the grid's clearance field
+at its cell (:mod:`expertnav.core.sim.maps`); only the compiled sampler applies that rule.
+
 ``BatchSim`` resets with the compiled :func:`expertnav.core.sim.kernels.spawn`, which draws by those
 rules from one buffer of uniforms of the env's generator and decides clearance from the cached
 :class:`SpawnGrid` where the grid is conclusive, exactly elsewhere; the functions here are the

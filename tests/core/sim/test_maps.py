@@ -66,6 +66,14 @@ def test_grid_kernel_matches_cast_grid(unknown):
     assert (ref == MAX_RANGE).any() == (unknown == "free")  # off the grid: open only when unknown is free
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9)
     assert got[0].max() == 0.0
+    if kernels.numba is not None:  # without Numba the kernel runs as plain Python: the same ranges
+        py = np.full(180, MAX_RANGE)
+        x, y, yaw = poses[1]
+        c, s = math.cos(yaw), math.sin(yaw)
+        bx[:] = c * kernels.BEAM_COS - s * kernels.BEAM_SIN
+        by[:] = s * kernels.BEAM_COS + c * kernels.BEAM_SIN
+        kernels._grid_cast.py_func(x, y, bx, by, py, 0, sim.grids.maps, 0.3, np.zeros(1), True)
+        np.testing.assert_allclose(py, got[1], rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("backend", ["numpy", "numba"])
