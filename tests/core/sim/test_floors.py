@@ -143,3 +143,32 @@ def test_expertnav_train_on_generated_floors(tmp_path):
     assert main(["train", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 0
     done = json.loads((tmp_path / "run" / "done.json").read_text())
     assert done["step"] == 200 and done["updates"] > 0
+
+
+def test_a_vector_env_resumed_from_its_state_continues_on_the_same_floors():
+    """The training loop checkpoints NavVectorEnv.state_dict(): restored into a new env (the state
+    saved and loaded with torch, as a checkpoint is), it steps and autoresets onto the floors the
+    original draws, bit for bit."""
+    import io
+
+    import torch
+
+    from expertnav.core.env import NavVectorEnv
+
+    world = floors_world(BuildingParams(size=(10.0, 10.0)))
+    a = NavVectorEnv(2, world)
+    a.reset(seed=11)
+    acts = np.random.default_rng(1).uniform(-1, 1, (120, 2, 2)).astype(np.float32)
+    for t in range(20):
+        a.step(acts[t])
+    buf = io.BytesIO()
+    torch.save(a.state_dict(), buf)
+    b = NavVectorEnv(2, world)
+    b.load_state_dict(torch.load(io.BytesIO(buf.getvalue()), weights_only=False))
+    seeds = set()
+    for t in range(20, 120):
+        oa, *_ = a.step(acts[t])
+        ob, *_ = b.step(acts[t])
+        assert np.array_equal(oa, ob)
+        seeds.update(a.sim.floors.seed.tolist())
+    assert np.array_equal(a.sim.floors.seed, b.sim.floors.seed) and len(seeds) > 2  # episodes ended, new floors
