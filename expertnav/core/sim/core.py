@@ -31,6 +31,8 @@ from expertnav.core.geometry import (Primitives, inside_shapes, mover_obstacle, 
 from expertnav.core.obs import wrap_angle  # numpy only, shared with the runtime (expertnav.core.obs)
 from expertnav.core.sim import kernels
 from expertnav.core.sim.lidar import bag_scan, cast_numpy, channel_slopes
+from expertnav.core.sim.floors import Floors
+from expertnav.core.sim.maps import GridStack
 from expertnav.core.sim.noise import gaussian, normal_table, seed_key
 from expertnav.core.sim.spawn import SpawnError, spawn_grid
 from expertnav.core.worlds import Obstacle, World, load_world
@@ -198,6 +200,9 @@ class BatchSim:
         self._orient = np.concatenate([_outline_orientation(static.segs, static.shape, static.n_shapes),
                                        np.ones(4 * n_box, dtype=np.int64)])
         self._table = normal_table()
+        # the map under the world (World.grid), if any; or a new generated floor per reset (World.floors)
+        self.floors = Floors(self.world.floors, n) if self.world.floors is not None else None
+        self.grids = self.floors.grids if self.floors is not None else GridStack.of_world(self.world, n)
         self._all = np.arange(n, dtype=np.int64)
         # state
         self.pose = np.zeros((n, 3))
@@ -246,6 +251,8 @@ class BatchSim:
         st = {k: np.array(getattr(self, k), copy=True) for k in self._STATE}
         st["rngs"] = [r.bit_generator.state for r in self._rngs]
         st["goal_distance"] = tuple(self.goal_distance)
+        if self.floors is not None:
+            st["floor_seed"] = self.floors.seed.copy()
         return st
 
     def load_state_dict(self, st: dict) -> None:
@@ -258,6 +265,8 @@ class BatchSim:
         for r, s in zip(self._rngs, st["rngs"]):
             r.bit_generator.state = s
         self.goal_distance = tuple(st["goal_distance"])
+        if self.floors is not None:
+            self.floors.restore(st["floor_seed"])
 
     def layout(self, k: int) -> list[Obstacle]:
         """The movers of env k as placed, as static obstacles (for demo headers and replays)."""
@@ -293,7 +302,8 @@ class BatchSim:
         obstacles = (self.segs, self.seg_h, self.shape, self._orient, self._n_shapes, self.circles, self.circ_h)
         kernels.spawn_entry(idx, u, np.full(k_n, RESET_UNIFORMS, dtype=np.int64), movers, start_goal, placed,
                             *self._spawn_fields, fix_s, fix_g, start_xy, goal_xy, dmin, dmax,  # SpawnWorld, StartGoal
-                            *obstacles, self.mover_pose, start_out, goal_out, status)  # Obstacles, Spawned
+                            *obstacles, *self.grids.maps,  # Obstacles, GridMaps
+                            self.mover_pose, start_out, goal_out, status)  # Spawned
         if status.any():
             for j in np.flatnonzero(status == kernels.NEED_MORE):  # rare: a reset that needs more uniforms
                 buf = u[j]
@@ -302,7 +312,8 @@ class BatchSim:
                     kernels.spawn_entry(idx[j:j + 1], buf[None, :], np.array([buf.size], dtype=np.int64), movers,
                                         start_goal, placed[j:j + 1], *self._spawn_fields, fix_s, fix_g,
                                         start_xy[j:j + 1], goal_xy[j:j + 1], dmin, dmax, *obstacles,
-                                        self.mover_pose, start_out[j:j + 1], goal_out[j:j + 1], status[j:j + 1])
+                                        *self.grids.maps, self.mover_pose, start_out[j:j + 1], goal_out[j:j + 1],
+                                        status[j:j + 1])
             if (status == kernels.MOVER_FAILED).any():
                 raise SpawnError(f"{self.world.source}: no free place for a mover after {kernels.MOVER_TRIES} tries"
                                  + (" clear of the fixed start/goal" if fix_s or fix_g else ""))
@@ -345,6 +356,8 @@ class BatchSim:
             start = np.tile(np.asarray(w.start, dtype=np.float64), (idx.size, 1))
         if goal is None and w.goal is not None:
             goal = np.tile(np.asarray(w.goal, dtype=np.float64), (idx.size, 1))
+        if self.floors is not None:  # a new floor per env, and a start and goal the planner joins on it
+            start, goal = self._new_floors(idx, start, goal)
         sample = start is None or goal is None
         movers = bool(place_movers and self.movers)
         if movers or sample:
@@ -356,6 +369,23 @@ class BatchSim:
         self._sense(idx)
         return self.obs
 
+    def _new_floors(self, idx: np.ndarray, start: Optional[np.ndarray],
+                    goal: Optional[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Draw a new floor for each env of ``idx`` (:mod:`expertnav.core.sim.floors`) and, where
+        neither end is fixed, its task's start and goal as the fixed ends of the reset."""
+        task = start is None and goal is None
+        lo, hi = self.goal_distance
+        clear = float(self.world.spawn.clearance)
+        tasks = [self.floors.draw(k, self._rngs[k], (lo, hi), clear, task) for k in idx.tolist()]
+        if not task:
+            return start, goal
+        return (np.array([t.start for t in tasks], dtype=np.float64).reshape(-1, 3),
+                np.array([t.goal for t in tasks], dtype=np.float64).reshape(-1, 2))
+
+    def floor(self, k: int) -> Optional[World]:
+        """Env k's current generated floor (a drawn World, obstacles and plan), or None."""
+        return None if self.floors is None else self.floors.worlds[k]
+
     def _sense(self, idx: np.ndarray) -> None:
         """Ray cast, add noise, bag and build observations for envs ``idx``."""
         if self._fast:
@@ -363,6 +393,8 @@ class BatchSim:
             return
         clean = self._cast(self.pose[idx], self.segs[idx], self.seg_h[idx], self.circles[idx], self.circ_h[idx],
                            self.cfg.mount_height, self._slopes)
+        if self.grids.any:
+            clean = self.grids.cast(idx, self.pose[idx], clean, self.cfg.mount_height, self._slopes)
         if self.cfg.lidar_noise > 0:
             noise = self.cfg.lidar_noise * gaussian(self._keys[idx], self._counters[idx], N_BEAMS)
             clean = np.where(clean < MAX_RANGE, np.clip(clean + noise, 0.0, MAX_RANGE), clean)
@@ -382,12 +414,14 @@ class BatchSim:
             idx, move, vw, cfg.max_steps,
             self.pose, self.goal, self.last_cmd, self.steps, self._keys, self._counters,  # Robots
             self.segs, self.seg_h, self.shape, self._orient, self._n_shapes, self.circles, self.circ_h,  # Obstacles
+            *self.grids.maps,  # GridMaps
             cfg.mount_height, self._slopes, kernels.BEAM_COS, kernels.BEAM_SIN, cfg.lidar_noise, self._table,  # Lidar
             self.scan, self.obs, self._lmin, self._f_goal, self._f_coll, self._f_trunc)  # StepOutputs
 
     def body_overlap(self) -> np.ndarray:
         """(N,) True where the 0.25 m body touches an obstacle (all around, not only the front) or
-        its centre lies inside a closed outline (a box, thick wall or polygon wider than the body)."""
+        its centre lies inside a closed outline (a box, thick wall or polygon wider than the body), or
+        the clearance of its grid at the cell of its centre is under the radius."""
         p = self.pose[:, None, :2]
         hit = np.zeros(self.num_envs, dtype=bool)
         if self.segs.shape[1]:
@@ -397,6 +431,8 @@ class BatchSim:
             c = self.circles
             dc = np.hypot(c[:, :, 0] - p[:, :, 0], c[:, :, 1] - p[:, :, 1]) - c[:, :, 2]
             hit |= dc.min(axis=1) < ROBOT_RADIUS
+        if self.grids.any:
+            hit |= self.grids.clearance_at(self._all, self.pose[:, :2]) < ROBOT_RADIUS
         return hit
 
     def step(self, vw: np.ndarray) -> StepResult:
