@@ -172,3 +172,11 @@ def test_a_vector_env_resumed_from_its_state_continues_on_the_same_floors():
         assert np.array_equal(oa, ob)
         seeds.update(a.sim.floors.seed.tolist())
     assert np.array_equal(a.sim.floors.seed, b.sim.floors.seed) and len(seeds) > 2  # episodes ended, new floors
+
+
+def test_training_floors_keep_out_of_the_evaluation_seeds():
+    """The buildings suite's floors (seeds from EVAL_FLOOR_SEED0 up) are never drawn for training."""
+    from expertnav.core.buildings import EVAL_FLOOR_SEED0
+    from expertnav.core.sim.floors import SEED_RANGE
+
+    assert SEED_RANGE <= EVAL_FLOOR_SEED0
