@@ -9,7 +9,7 @@ def test_bundled_worlds_load_and_spawn():
     assert {"expert_hall", "training_arena"} <= set(names) and len(scenario_names()) == 5
     for n in names:
         w = load_world(n)
-        assert w.obstacles
+        assert w.obstacles or w.grid is not None  # a map_server map (site_map) is its grid
         sim = BatchSim(w, 2)
         sim.reset(seeds=[0, 1])
         assert (sim.scan.min(axis=1) > 0.3).all()  # no start inside a collision
