@@ -27,7 +27,7 @@ def _positive_int(text: str) -> int:
 
 #: the extra (pyproject.toml) that installs each optional top-level package a command may import
 EXTRA_OF = {**dict.fromkeys(("torch", "numba", "scipy", "gymnasium", "yaml", "matplotlib", "PIL", "tqdm",
-                             "tensorboard", "skimage"), "train"),
+                             "tensorboard", "skimage", "sklearn"), "train"),
             "onnxruntime": "robot", "onnx": "export", "ray": "cluster", "pygame": "teleop", "rosbags": "ros",
             "irsim": "bench", "stable_baselines3": "bench", "rclpy": "ros2"}
 
@@ -137,9 +137,14 @@ def _demos_import_bag(a):
 
 
 def _fit(a):
-    from expertnav.method.features import fit_command
+    if a.model == "nonlinear":
+        from expertnav.method.nonlinear import NonlinearFitConfig, fit_command
 
-    fit_command(a.dir, out=a.out)
+        fit_command(a.dir, out=a.out or "nonlinear.yaml", cfg=NonlinearFitConfig(holdout=a.holdout, seed=a.seed))
+    else:
+        from expertnav.method.features import fit_command
+
+        fit_command(a.dir, out=a.out or "coefficients.yaml")
 
 
 def _train(a):
@@ -330,9 +335,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--overwrite", action="store_true", help="replace the output file if it exists (default: refuse)")
     s.set_defaults(fn=_demos_import_bag)
 
-    s = sub.add_parser("fit", help="fit o_v, o_w, phi_v, phi_w (eqs 6-9) from a demo folder")
+    s = sub.add_parser("fit", help="fit o_v, o_w, phi_v, phi_w (eqs 6-9), or a non-linear model, from a demo folder")
     s.add_argument("dir")
-    s.add_argument("--out", default="coefficients.yaml")
+    s.add_argument("--model", choices=("linear", "nonlinear"), default="linear",
+                   help="linear: the coefficients of eqs 6-9 (default); nonlinear: an MLP of (l_min, theta), "
+                   "validated on held-out files against the linear fit and a constant")
+    s.add_argument("--out", default=None, help="default coefficients.yaml (linear) or nonlinear.yaml (nonlinear)")
+    s.add_argument("--holdout", type=float, default=0.25, help="nonlinear: share of files held out (default 0.25)")
+    s.add_argument("--seed", type=int, default=0, help="nonlinear: seed of the file split and the MLP (default 0)")
     s.set_defaults(fn=_fit)
 
     s = sub.add_parser("train", help="train TD3/DDPG")

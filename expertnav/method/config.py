@@ -17,9 +17,12 @@ class RewardConfig:
     """The immediate reward (section 3.3, eqs 10-14, 18, 20-22)."""
 
     name: str = "expert"
-    """Registry name: 'expert', 'hc', 'hc_obs', 'r1', 'r2' (see expertnav.method.rewards)."""
+    """Registry name: 'expert', 'expert_nonlinear', 'hc', 'hc_obs', 'r1', 'r2' (see expertnav.method.rewards)."""
     coefficients: Optional[str] = None
     """coefficients.yaml written by `expertnav fit`; None uses the paper's Table 3 values."""
+    model: Optional[str] = None
+    """nonlinear.yaml written by `expertnav fit --model nonlinear`: the expected command of 'expert_nonlinear'
+    (required by it, unused by the other rewards)."""
     fit: str = "ratio_mean"
     """Which fit of the coefficients file to use: 'ratio_mean' (eqs 6-9) or 'least_squares'."""
     r_goal: float = 100.0
@@ -32,6 +35,9 @@ class RewardConfig:
             raise ValueError(f"name must be one of {sorted(REGISTRY)}, got {self.name!r}")
         if self.fit not in ("ratio_mean", "least_squares"):
             raise ValueError(f"fit must be 'ratio_mean' or 'least_squares', got {self.fit!r}")
+        if self.name == "expert_nonlinear" and not self.model:
+            raise ValueError("model must name the file of `expertnav fit DIR --model nonlinear` for reward "
+                             "'expert_nonlinear'")
 
 
 @dataclasses.dataclass

@@ -38,8 +38,10 @@ def method_plugins(cfg: Config) -> core_train.Plugins:
                               "folder of demonstrations that fills E, or set buffer.e_batch: 0 ('w/o buffer'); "
                               "recipe.yaml is the base of the method configs, not a method")
         E = build_expert_buffer(cfg.buffer.demos, reward_fn, cfg.buffer.n_step, cfg.agent.discount)
-    return core_train.Plugins(reward_fn=reward_fn, extra=E, extra_batch=cfg.buffer.e_batch,
-                              metadata={"coefficients": coefficients(cfg)})
+    metadata = {"coefficients": coefficients(cfg)}
+    if cfg.reward.name == "expert_nonlinear":
+        metadata["nonlinear_model"] = str(cfg.reward.model)
+    return core_train.Plugins(reward_fn=reward_fn, extra=E, extra_batch=cfg.buffer.e_batch, metadata=metadata)
 
 
 def train(cfg: Config, out: str | Path, resume: bool = False, progress: bool = True,

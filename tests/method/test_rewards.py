@@ -17,7 +17,7 @@ def _batch(n, rng):
 
 
 def test_registry_has_all_methods():
-    assert {"expert", "hc", "hc_obs", "r1", "r2"} <= set(REGISTRY) and set(CANDIDATES) <= set(REGISTRY)
+    assert {"expert", "expert_nonlinear", "hc", "hc_obs", "r1", "r2"} <= set(REGISTRY) and set(CANDIDATES) <= set(REGISTRY)
     with pytest.raises(ValueError, match="unknown reward"):
         make_reward("nope")
 
@@ -44,8 +44,11 @@ def test_terminal_rewards_eq18():
     obs, vw, nxt = _batch(6, rng)
     goal = np.array([1, 0, 0, 1, 0, 0], bool)
     coll = np.array([0, 1, 0, 1, 1, 0], bool)
+    from expertnav.method.nonlinear import NonlinearExpert
+
+    model = NonlinearExpert([0.0, 0.0], [1.0, 1.0], [np.zeros((2, 2))], [[0.5, 0.1]])
     for name in REGISTRY:
-        x = make_reward(name)(obs, vw, nxt, goal, coll)
+        x = make_reward(name, model=model)(obs, vw, nxt, goal, coll)
         assert x[0] == 100.0 and x[3] == 100.0  # goal wins over collision
         assert x[1] == -100.0 and x[4] == -100.0
         assert abs(x[2]) < 100.0 and abs(x[5]) < 100.0

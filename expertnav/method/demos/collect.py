@@ -41,10 +41,10 @@ def _names(names: list[str]) -> str:
     return ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
 
 
-#: Files in a demo folder that describe its set: the fitted coefficients and reproduce's marker of a
-#: finished collection (``expertnav.experiments.reproduce.ensure_demos``). An overwrite removes them, so that
+#: Files in a demo folder that describe its set: the fitted coefficients, the non-linear model and
+#: reproduce's marker of a finished collection (``expertnav.experiments.reproduce.ensure_demos``). An overwrite removes them, so that
 #: neither stale coefficients nor another set's settings outlive the files they were made from.
-DERIVED = ("coefficients.yaml", "collected.yaml")
+DERIVED = ("coefficients.yaml", "nonlinear.yaml", "collected.yaml")
 
 
 def file_source(path: Path) -> str | None:
@@ -112,7 +112,7 @@ def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, 
     written. A run cut short (an error, Ctrl-C) removes the earlier run's files it had not yet
     replaced: the folder then holds this run's first files only, never a mix of two sets. An
     overwrite also removes the files derived from the earlier set (:data:`DERIVED`: its
-    ``coefficients.yaml``, fitted from it, and reproduce's ``collected.yaml``); fit again afterwards.
+    ``coefficients.yaml`` and ``nonlinear.yaml``, fitted from it, and reproduce's ``collected.yaml``); fit again afterwards.
     """
     if expert != "scripted":
         raise ValueError(f"unknown expert {expert!r}; only 'scripted' is available (humans use 'demos teleop')")
