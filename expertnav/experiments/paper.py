@@ -10,6 +10,7 @@ METHODS = {
     "hc_w_obs": ("H.C. w/ obs.", "hc_w_obs.yaml"),
     "r1": ("r1 (candidate)", "r1.yaml"),
     "r2": ("r2 (candidate)", "r2.yaml"),
+    "ours_nonlinear": ("Ours non-linear w/ buffer", "ours_nonlinear.yaml"),  # not in the paper (its section 7)
 }
 DDPG_METHODS = {f"ddpg_{k}": (f"DDPG {label}", f"ddpg_{cfg}") for k, (label, cfg) in METHODS.items()}
 

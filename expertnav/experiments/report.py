@@ -92,6 +92,19 @@ def _coefficients_table(demos: Path) -> str:
             + _table(["coefficient", "ratio mean (eqs 6-9, used)", "least squares", "paper Table 3"], rows))
 
 
+def _nonlinear_section(demos: Path) -> list[str]:
+    """The non-linear model's held-out errors beside the linear fit's and a constant's, when the
+    comparison fitted one (``demos/nonlinear.yaml``)."""
+    from expertnav.method.nonlinear import format_fit, load_model
+
+    path = demos / "nonlinear.yaml"
+    if not path.exists():
+        return []
+    return ["## Non-linear expert features (not in the paper)\n",
+            "An MLP of (l_min, theta) in place of eqs 2-9 (docs/paper.md, \"Non-linear expert features\"), "
+            "validated on held-out demonstration files:\n", "```", format_fit(load_model(path).info), "```", ""]
+
+
 def _final_eval(run: Path) -> Optional[dict]:
     done = _load(run / "done.json")
     return done.get("final_eval") if done else None
@@ -125,8 +138,10 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
           f"{seeds} seed(s) per method, {steps} env steps each (their train.steps); mean ± S.D. over seeds. "
           f"Paper numbers from Cimurs & Merchán-Cruz "
           f"(Sensors 2022), Tables 3-5. r1 and r2 are *candidates* for the paper's refs [38], [39] "
-          f"(docs/paper.md, \"Baseline rewards\").\n",
-          "## Expert feature coefficients (Table 3)\n", _coefficients_table(demos), ""]
+          f"(docs/paper.md, \"Baseline rewards\")."
+          + ("".join(f" {labels[m]} is not in the paper (its section 7): its paper columns are blank."
+                     for m in runs if m in labels and "nonlinear" in m)) + "\n",
+          "## Expert feature coefficients (Table 3)\n", _coefficients_table(demos), ""] + _nonlinear_section(demos)
     # success rates
     rows = []
     for m, rs in runs.items():

@@ -1,6 +1,6 @@
 """`expertnav reproduce`: the paper's whole comparison, locally or on a Ray cluster.
 
-DIR/demos/                      scripted demonstrations + coefficients.yaml (see :func:`ensure_demos`)
+DIR/demos/                      scripted demonstrations + coefficients.yaml (+ nonlinear.yaml; see :func:`ensure_demos`)
 DIR/runs/<method>/seed_<s>/     one training run each (resumed if interrupted, skipped if done)
 DIR/report.md                   Tables 4-5 (mean +- S.D. over seeds) beside the paper's, figures
 
@@ -31,7 +31,7 @@ QUICK = {"budget": 3000, "seeds": 1, "demos": 24, "eval_episodes": 20}
 
 def method_config(method: str, demos: Path, budget: Optional[int], seed: int, eval_episodes: int,
                   quick: bool = False) -> Config:
-    """The packaged config of ``method`` pointed at this comparison's demos and coefficients."""
+    """The packaged config of ``method`` pointed at this comparison's demos, coefficients and non-linear model."""
     table = {**METHODS, **DDPG_METHODS}
     if method not in table:
         raise ValueError(f"unknown method {method!r}; expected one of {sorted(table)}")
@@ -43,17 +43,27 @@ def method_config(method: str, demos: Path, budget: Optional[int], seed: int, ev
         over["buffer"] = {"capacity": 100_000}
     cfg = load_config(CONFIG_DIR / table[method][1], over)
     cfg.reward.coefficients = str(demos / "coefficients.yaml") if cfg.reward.name == "expert" else None
+    if cfg.reward.name == "expert_nonlinear":
+        cfg.reward.model = str(demos / NONLINEAR)
     if cfg.buffer.e_batch > 0:
         cfg.buffer.demos = str(demos)
     return cfg
 
 
 COLLECTING, COLLECTED = "collecting.yaml", "collected.yaml"  #: ensure_demos' markers in the demo folder
+NONLINEAR = "nonlinear.yaml"  #: the non-linear model in the demo folder, fitted beside coefficients.yaml
 
 
-def ensure_demos(demos: Path, n: int, seed: int = 0) -> Path:
-    """Collect ``n`` scripted demonstrations (expert_hall, ``seed``) and fit the coefficients,
-    unless the folder has them.
+def needs_model(methods: list[str]) -> bool:
+    """Whether any of ``methods`` (keys of the method tables) rewards with the non-linear model."""
+    table = {**METHODS, **DDPG_METHODS}
+    return any(load_config(CONFIG_DIR / table[m][1]).reward.name == "expert_nonlinear" for m in methods if m in table)
+
+
+def ensure_demos(demos: Path, n: int, seed: int = 0, nonlinear: bool = False) -> Path:
+    """Collect ``n`` scripted demonstrations (expert_hall, ``seed``) and fit the coefficients (and,
+    with ``nonlinear``, the non-linear model, ``nonlinear.yaml``, from the same files), unless the
+    folder has them.
 
     ``collecting.yaml`` marks a collection under way, ``collected.yaml`` a finished one (with its
     settings): a collection cut short is collected again (the same files: a seed fixes them), and
@@ -64,6 +74,7 @@ def ensure_demos(demos: Path, n: int, seed: int = 0) -> Path:
     from expertnav.method.demos.collect import collect
     from expertnav.method.demos.io import atomic_write_text
     from expertnav.method.features import fit_dir, write_coefficients
+    from expertnav.method.nonlinear import fit_dir_nonlinear, format_fit, save_model
 
     want = {"expert": "scripted", "world": "expert_hall", "n": int(n), "seed": int(seed)}
     done, started = demos / COLLECTED, demos / COLLECTING
@@ -76,12 +87,17 @@ def ensure_demos(demos: Path, n: int, seed: int = 0) -> Path:
     elif started.exists() or not any(demos.glob("*.json")):
         atomic_write_text(started, yaml.safe_dump(want))
         coeff.unlink(missing_ok=True)  # fitted on a part of the set
+        (demos / NONLINEAR).unlink(missing_ok=True)
         # overwrite: a cut collection's files are this one's own names (the same seed writes them again)
         collect(expert="scripted", world="expert_hall", n=n, seed=seed, out=demos, overwrite=True)
         atomic_write_text(done, yaml.safe_dump(want))
         started.unlink()
     if not coeff.exists():
         write_coefficients(fit_dir(demos), coeff)
+    if nonlinear and not (demos / NONLINEAR).exists():
+        model = fit_dir_nonlinear(demos)
+        print(format_fit(model.info))
+        save_model(model, demos / NONLINEAR)
     return demos
 
 
@@ -102,7 +118,7 @@ def _check_same_run(run: Path, cfg: Config) -> None:
                           f"use another --out ({_extend_hint(run)})")
 
 
-PATH_KEYS = ("buffer.demos", "reward.coefficients")  #: the comparison's own files in a run's config
+PATH_KEYS = ("buffer.demos", "reward.coefficients", "reward.model")  #: the comparison's own files in a run's config
 
 
 def _relative_alike(stored: dict, wanted: dict) -> tuple[str, ...]:
@@ -191,6 +207,8 @@ def _run_in_scratch(cfg_dict: dict, run_dir: str, demos_dir: str, demos_tar: byt
     cfg_dict = {**cfg_dict, "reward": {**cfg_dict["reward"]}, "buffer": {**cfg_dict["buffer"]}}
     if cfg_dict["reward"].get("coefficients"):
         cfg_dict["reward"]["coefficients"] = str(demos / "coefficients.yaml")
+    if cfg_dict["reward"].get("model"):
+        cfg_dict["reward"]["model"] = str(demos / NONLINEAR)
     if cfg_dict["buffer"].get("demos"):
         cfg_dict["buffer"]["demos"] = str(demos)
     summary = run_one(cfg_dict, str(run), str(demos), max_threads=cpus)
@@ -384,8 +402,8 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
     if quick:
         budget = budget or QUICK["budget"]
         seeds = min(seeds, QUICK["seeds"]) if seeds else QUICK["seeds"]
-    demos = ensure_demos(out / "demos", QUICK["demos"] if quick else 160)
     names = list(methods or METHODS) + (list(DDPG_METHODS) if ddpg else [])
+    demos = ensure_demos(out / "demos", QUICK["demos"] if quick else 160, nonlinear=needs_model(names))
     jobs = []
     for m in names:
         for s in range(seeds):

@@ -80,3 +80,18 @@ def test_main_report_has_the_experts_column_and_successes_only_rows(tmp_path):
     assert _row(t5, "Mean L2, successes only")[1] == "-"
     assert "20 fixed random start/goal pairs" in text
 
+
+
+def test_the_nonlinear_method_has_no_paper_numbers(tmp_path):
+    out = tmp_path / "cmp"
+    _run(out / "runs" / "ours_w_buffer" / "seed_0", 20)
+    _run(out / "runs" / "ours_nonlinear" / "seed_0", 20)
+    text = write_report(out, ["ours_w_buffer", "ours_nonlinear"], 1, _demos(out / "demos")).read_text()
+    t4 = text[text.index("## Table 4"):text.index("## Table 5")]
+    header = next(line for line in t4.splitlines() if line.startswith("| metric |"))
+    assert header.split(" | ")[1:3] == ["Ours w/ buffer", "Ours non-linear w/ buffer |"]
+    ours, nonlinear = _row(t4, "Mean v_delta")[1:3]
+    assert ours == "0.10 (paper 0.20)" and nonlinear.rstrip(" |") == "0.10"
+    t5 = text[text.index("## Table 5"):text.index("## Figures")]
+    assert "(paper" in _row(t5, "Mean r_ep")[1] and "(paper" not in _row(t5, "Mean r_ep")[2]
+    assert "## Non-linear expert features" not in text  # no model was fitted in this folder

@@ -1,6 +1,7 @@
 """End-to-end checks of `expertnav reproduce` with a tiny budget, locally and on a local Ray."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -29,6 +30,9 @@ def test_method_configs_point_at_the_comparison(demos):
     assert c.buffer.e_batch == 2 and c.buffer.demos == str(demos) and c.train.seed == 2
     c = method_config("hc_w_obs", demos, None, 0, 10)
     assert c.reward.name == "hc_obs" and c.buffer.e_batch == 0 and c.buffer.h_batch == 42
+    c = method_config("ours_nonlinear", demos, None, 0, 10)
+    assert c.reward.name == "expert_nonlinear" and c.reward.model == str(demos / "nonlinear.yaml")
+    assert c.reward.coefficients is None and c.buffer.e_batch == 2 and c.buffer.demos == str(demos)
     c = method_config("ddpg_r2", demos, None, 0, 10)
     assert c.agent.algo == "ddpg" and c.reward.name == "r2"
     with pytest.raises(ValueError, match="unknown method"):
@@ -65,6 +69,32 @@ def test_local_reproduce_resumes_and_reports(tmp_path, demos, monkeypatch):
     with pytest.raises(ConfigError, match="differs from this job's in train.steps;"):
         reproduce(out, seeds=1, budget=600, quick=True, methods=["ours_w_buffer", "hc_w_obs"], workers=1)
     assert (run / "done.json").stat().st_mtime_ns == before
+
+
+def test_reproduce_fits_and_trains_the_nonlinear_method(tmp_path, demos, monkeypatch):
+    """The seventh method: its model is fitted beside the coefficients, it trains and is reported
+    with the paper's columns blank."""
+    import yaml
+
+    from expertnav.core.checkpoint import torch_load
+
+    _tiny(monkeypatch)
+    out = tmp_path / "cmp"
+    (out / "demos").mkdir(parents=True)
+    for f in demos.iterdir():
+        (out / "demos" / f.name).write_bytes(f.read_bytes())
+    assert not (out / "demos" / "nonlinear.yaml").exists()
+    text = reproduce(out, seeds=1, quick=True, methods=["ours_nonlinear"], workers=1).read_text()
+    model = yaml.safe_load((out / "demos" / "nonlinear.yaml").read_text())
+    assert model["files"]["train"] + model["files"]["heldout"] == 4
+    run = out / "runs" / "ours_nonlinear" / "seed_0"
+    assert yaml.safe_load((run / "config.yaml").read_text())["reward"]["model"] == str(out / "demos" / "nonlinear.yaml")
+    assert torch_load(run / "checkpoints" / "latest.pt")["method"]["nonlinear_model"].endswith("nonlinear.yaml")
+    assert (run / "eval" / "summary.json").exists()
+    t4 = text[text.index("## Table 4"):text.index("## Table 5")]
+    row = next(line for line in t4.splitlines() if line.startswith("| Mean v_delta |"))
+    assert "Ours non-linear w/ buffer" in t4 and "(paper" not in row
+    assert "## Non-linear expert features" in text and "held-out" in text
 
 
 def test_ensure_demos_completes_a_cut_collection_and_refuses_another_set(tmp_path, demos):
@@ -122,3 +152,27 @@ def test_ray_task_gathers_results_from_a_node_without_the_folders(tmp_path, demo
     _unpack(data, tmp_path / "gathered")
     assert (tmp_path / "gathered" / "done.json").exists() and (tmp_path / "gathered" / "eval" / "table5.json").exists()
     assert not (tmp_path / "gathered" / "checkpoints" / "state.pt").exists()
+
+
+def test_a_task_without_the_folders_reads_the_model_it_unpacked(tmp_path, demos, monkeypatch):
+    """A Ray task on another node points reward.model at its own unpacked copy of the model."""
+    import shutil
+
+    import expertnav.experiments.reproduce as rp
+    from expertnav.core.config import to_dict
+
+    mine = tmp_path / "demos"
+    shutil.copytree(demos, mine)
+    rp.ensure_demos(mine, n=4, nonlinear=True)
+    cfg = method_config("ours_nonlinear", tmp_path / "not_on_this_node" / "demos", 300, 0, 3, quick=True)
+    seen = {}
+
+    def fake_run_one(cfg_dict, run_dir, demos_dir, max_threads=None):
+        seen["model"] = cfg_dict["reward"]["model"]
+        seen["exists"] = Path(cfg_dict["reward"]["model"]).is_file()
+        return {}
+
+    monkeypatch.setattr(rp, "run_one", fake_run_one)
+    rp._ray_task(to_dict(cfg), str(tmp_path / "not_on_this_node" / "run"), str(tmp_path / "not_on_this_node" / "demos"),
+                 rp._pack(mine))
+    assert seen["exists"] and seen["model"].endswith("demos/nonlinear.yaml") and "not_on_this_node" not in seen["model"]
