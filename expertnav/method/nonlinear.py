@@ -76,9 +76,12 @@ class Samples(NamedTuple):
 
 
 def features(l_min: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    """(B, 2) model inputs of l_min (B,) m and theta (B,) rad (l_min clipped to the lidar range, as eqs 6-9's fit)."""
-    l_min = np.clip(np.nan_to_num(np.asarray(l_min, np.float64), nan=0.0, posinf=MAX_RANGE), 0.0, MAX_RANGE)
-    return np.stack([l_min, np.asarray(theta, np.float64)], axis=1)
+    """(B, 2) model inputs of l_min (B,) m and theta (B,) rad: l_min clipped to the lidar range [0, 10] m
+    (+inf, no return, counts as 10 m, as in eqs 6-9's fit); NaN stays NaN."""
+    X = np.empty((np.shape(l_min)[0], 2))
+    np.clip(l_min, 0.0, MAX_RANGE, out=X[:, 0])
+    X[:, 1] = theta
+    return X
 
 
 def samples(demos: Sequence) -> Samples:
@@ -111,13 +114,17 @@ class NonlinearExpert:
         self.activation = activation
         self.info = dict(info or {})
         self._act = ACTIVATIONS[activation]
+        # the standardization folded into the first layer: ((x - m) / s) W + b = x (W / s) + (b - (m / s) W)
+        self._W0 = self.coefs[0] / self.x_scale[:, None]
+        self._b0 = self.intercepts[0] - (self.x_mean / self.x_scale) @ self.coefs[0]
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         """(B, 2) inputs (l_min m, theta rad) -> (B, 2) predicted (v m/s, w rad/s), unclipped."""
-        h = (np.asarray(X, np.float64) - self.x_mean) / self.x_scale
-        for W, b in zip(self.coefs[:-1], self.intercepts[:-1]):
-            h = self._act(h @ W + b)
-        return h @ self.coefs[-1] + self.intercepts[-1]
+        h = np.asarray(X, np.float64) @ self._W0 + self._b0
+        for W, b in zip(self.coefs[1:], self.intercepts[1:]):
+            h = self._act(h)
+            h = h @ W + b
+        return h
 
     def expected(self, l_min: np.ndarray, theta: np.ndarray) -> Expected:
         """The expected command for eqs 10-13 (B,) each: v-hat in [0, 1] for both v terms, w-hat in

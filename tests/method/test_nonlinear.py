@@ -162,3 +162,13 @@ def test_predictions_are_clipped_to_the_action_range():
     model = NonlinearExpert([0.0, 0.0], [1.0, 1.0], [np.zeros((2, 2))], [[3.0, -5.0]])
     e = model.expected(np.array([0.5, 20.0]), np.array([0.1, -4.0]))
     assert e.v_o.tolist() == [1.0, 1.0] and e.w_phi.tolist() == [-1.0, -1.0] and e.abs_w_o.tolist() == [1.0, 1.0]
+
+
+def test_samples_clip_l_min_and_leave_out_non_finite_ones():
+    from expertnav.method.nonlinear import samples
+
+    s = samples([{"l_min": [np.inf, 0.5, np.nan, 12.0], "theta": [0.1, np.nan, 0.2, -0.3],
+                  "v": [0.1, 0.2, 0.3, 0.4], "w": [0.0, 0.1, 0.2, 0.3]}, {"l_min": [1.0], "theta": [0.0], "v": [0.5],
+                                                                        "w": [-0.5]}])
+    assert s.X.tolist() == [[10.0, 0.1], [10.0, -0.3], [1.0, 0.0]] and s.file.tolist() == [0, 0, 1]
+    assert s.y.tolist() == [[0.1, 0.0], [0.4, 0.3], [0.5, -0.5]]
