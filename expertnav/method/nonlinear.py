@@ -93,7 +93,9 @@ def samples(demos: Sequence) -> Samples:
         Xi = features(a["l_min"], a["theta"])
         yi = np.stack([np.asarray(a["v"], np.float64), np.asarray(a["w"], np.float64)], axis=1)
         ok = np.isfinite(Xi).all(1) & np.isfinite(yi).all(1)
-        X.append(Xi[ok]), y.append(yi[ok]), f.append(np.full(int(ok.sum()), i))
+        X.append(Xi[ok])
+        y.append(yi[ok])
+        f.append(np.full(int(ok.sum()), i))
     if not X or sum(len(x) for x in X) == 0:
         raise ValueError("fit_nonlinear: no samples")
     return Samples(np.concatenate(X), np.concatenate(y), np.concatenate(f))
