@@ -95,9 +95,12 @@ def test_main_job_quick(tmp_path, monkeypatch):
     assert json.loads((run / "done.json").read_text())["step"] >= 600
     assert (run / "eval" / "table4.json").exists() and (run / "eval" / "fig5_scenarios.png").exists()
     # the report ends with long routes and the cleaning of expert_hall, beside pure pursuit
-    assert "## Long routes and cleaning (expert_hall)" in text and "pure pursuit" in text
-    routes = json.loads((tmp_path / "main" / "routes" / "routes.json").read_text())
-    assert routes["routes"] == 6 and set(routes["controllers"]) == {"policy+planner", "bare policy", "pure pursuit"}
+    assert "## Long routes (expert_hall, building_1000001001, site_map) and cleaning (expert_hall)" in text
+    assert "pure pursuit" in text
+    for folder in ("routes", "routes_building", "routes_site_map"):  # a bundled world, a generated floor, a map
+        routes = json.loads((tmp_path / "main" / folder / "routes.json").read_text())
+        assert routes["routes"] == 6 and set(routes["controllers"]) == {"policy+planner", "bare policy", "pure pursuit"}
+        assert f"]({folder}/routes.png)" in text
     for key in ("clean", "clean_pure_pursuit"):
         c = json.loads((tmp_path / "main" / key / "coverage.json").read_text())
         assert 0.0 < c["coverage"] <= 1.0 and c["time_s"] <= 150.0 and (tmp_path / "main" / key / "coverage.png").exists()

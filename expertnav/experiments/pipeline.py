@@ -17,16 +17,27 @@ from expertnav.method.config import load_config
 from expertnav.experiments.reproduce import CONFIG_DIR, ensure_demos, run_one
 
 MAIN_CONFIG = CONFIG_DIR / "make_run.yaml"
-NAV_WORLD = "expert_hall"  #: the world of the main job's long routes and cleaning
+NAV_WORLD = "expert_hall"  #: the world of the main job's cleaning and first long routes
+#: the main job's long routes: expert_hall, a generated floor and a map_server map, both held out from
+#: training (floor seeds from core.buildings.EVAL_FLOOR_SEED0 up), each into OUT/<folder>/
+ROUTE_WORLDS = (("routes", NAV_WORLD), ("routes_building", "building"), ("routes_site_map", "site_map"))
+ROUTE_BUILDING_SEED = 1_000_001_001  #: the generated floor of the routes (a held-out seed)
 NAV_ROUTES = 50  #: long routes in the main job (6 with --quick)
 QUICK_CLEAN_STEPS = 1500  #: the --quick job's cleaning stops after this many steps (150 s)
 
 
+def _route_world(name: str):
+    from expertnav.core.worlds import generate_building
+
+    return generate_building(ROUTE_BUILDING_SEED) if name == "building" else name
+
+
 def routes_and_cleaning(out: Path, run: Path, quick: bool = False) -> dict:
-    """Long routes in expert_hall by the run's policy with the planner, the bare policy and pure
-    pursuit (``OUT/routes/``), and the cleaning of expert_hall by the policy and by pure pursuit
-    (``OUT/clean/``, ``OUT/clean_pure_pursuit/``: coverage.json and coverage.png each). Returns
-    what the report shows, with ``wall_s``."""
+    """Long routes (:data:`ROUTE_WORLDS`) by the run's policy with the planner, the bare policy and
+    pure pursuit (``OUT/routes/``, ``OUT/routes_building/``, ``OUT/routes_site_map/``), and the
+    cleaning of expert_hall by the policy and by pure pursuit (``OUT/clean/``,
+    ``OUT/clean_pure_pursuit/``: coverage.json and coverage.png each). Returns what the report
+    shows (``routes``: one result per world), with ``wall_s``."""
     from expertnav.core.coverage import plan_coverage
     from expertnav.experiments.cleaning import (clean, cleaning_controller, default_start, format_clean,
                                                 plot_coverage, public)
@@ -37,8 +48,8 @@ def routes_and_cleaning(out: Path, run: Path, quick: bool = False) -> dict:
     policy, sim = load_route_policy(run)
     sim_cfg = sim_settings(sim)
     with _torch_threads(1):
-        routes = evaluate_routes(policy, NAV_WORLD, n=6 if quick else NAV_ROUTES, sim_config=sim_cfg,
-                                 out_dir=out / "routes")
+        routes = [evaluate_routes(policy, _route_world(world), n=6 if quick else NAV_ROUTES, sim_config=sim_cfg,
+                                  out_dir=out / folder) for folder, world in ROUTE_WORLDS]
         world, planner = world_planner(NAV_WORLD)
         start = default_start(world, planner)
         plan = plan_coverage(planner, start)  # one plan for both controllers

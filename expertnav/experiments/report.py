@@ -218,24 +218,28 @@ def navigation_section(out: Path, nav: dict) -> list[str]:
     """The main report's last section: long routes (the three controllers) and the cleaning of a
     world by the policy beside pure pursuit, from :func:`expertnav.experiments.pipeline.routes_and_cleaning`."""
     out = Path(out)
-    r = nav["routes"]
+    results = nav["routes"] if isinstance(nav["routes"], list) else [nav["routes"]]
     rows = []
-    for name, c in r["controllers"].items():
-        rows.append([f"**{name}**" if name == "policy+planner" else name, _pct(c["success"]), _pct(c["collision"]),
-                     _pct(c["timeout"]), _num(c["mean_time_s"], 1), _num(c["mean_driven_length"], 1),
-                     _num(c["mean_replans"])])
-    md = [f"## Long routes and cleaning ({r['world']})\n",
-          f"{r['routes']} routes, start and goal {r['distance'][0]:g}-{r['distance'][1]:g} m apart (mean plan "
-          f"{next(iter(r['controllers'].values()))['mean_planned_length']:.1f} m), drawn reachable by the planner. "
-          "*policy+planner*: the trained policy handed a waypoint 1 m ahead along the global plan (replanning "
+    for r in results:
+        for name, c in r["controllers"].items():
+            rows.append([r["world"], f"**{name}**" if name == "policy+planner" else name, _pct(c["success"]),
+                         _pct(c["collision"]), _pct(c["timeout"]), _num(c["mean_time_s"], 1),
+                         _num(c["mean_driven_length"], 1), _num(c["mean_replans"])])
+    r = results[0]
+    worlds = ", ".join(x["world"] for x in results)
+    md = [f"## Long routes ({worlds}) and cleaning ({nav['cleaning'][next(iter(nav['cleaning']))]['world']})\n",
+          f"{r['routes']} routes a world, start and goal {r['distance'][0]:g}-{r['distance'][1]:g} m apart, drawn "
+          "reachable by the planner; the generated floor and the map_server map (site_map) are held out from "
+          "training. *policy+planner*: the trained policy handed a waypoint 1 m ahead along the global plan (replanning "
           "when it strays 1 m, when the lidar sees the plan blocked, or after 10 s without progress); *bare "
           "policy*: the final goal only; *pure pursuit* (Coulter 1992): the same plan tracked at 0.5 m/s with a "
           "0.6 m lookahead. A route ends at the goal, at the first collision or after three times the plan's "
           "length at 0.5 m/s (docs/routes.md).\n",
-          _table(["controller", "success", "collision", "timeout", "mean time (s), successes",
+          _table(["world", "controller", "success", "collision", "timeout", "mean time (s), successes",
                   "mean driven (m), successes", "mean replans"], rows), ""]
-    if r.get("figure"):
-        md.append(f"![routes]({Path(r['figure']).relative_to(out)})\n")
+    for x in results:
+        if x.get("figure"):
+            md.append(f"{x['world']}: ![routes]({Path(x['figure']).relative_to(out)})\n")
     rows = []
     for key, c in nav["cleaning"].items():
         stop = c.get("stopped")
