@@ -110,6 +110,14 @@ def _bench_ceiling(a):
     print(json.dumps(res) if a.json else json.dumps(res, indent=2))
 
 
+def _bench_learn(a):
+    from expertnav.bench.learn import LearnBudget, format_report, run_learn_bench
+
+    budget = LearnBudget(minutes=a.minutes, eval_every=a.eval_every, eval_episodes=a.eval_episodes, demos=a.demos)
+    res = run_learn_bench(a.out, seeds=a.seeds, budget=budget, resume=a.resume, progress=not a.json)
+    print(json.dumps(res) if a.json else format_report(res))
+
+
 def _demos_collect(a):
     from expertnav.method.demos.collect import collect
 
@@ -296,6 +304,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--updates", type=_positive_int, default=400)
     s.add_argument("--no-sb3", action="store_true")
     s.set_defaults(fn=_bench_ceiling)
+    s = b.add_parser("learn", help="success against training minutes: ours (make run's training) and SB3's TD3")
+    s.add_argument("--seeds", type=_positive_int, default=3)
+    s.add_argument("--minutes", type=_positive_float, default=15.0,
+                   help="training clock per run, evaluations excluded (default 15)")
+    s.add_argument("--eval-every", type=_positive_int, default=8000, help="env steps between evaluations")
+    s.add_argument("--eval-episodes", type=_positive_int, default=100, help="fixed pairs per evaluation")
+    s.add_argument("--demos", type=_positive_int, default=160, help="scripted demonstrations for E and the fit")
+    s.add_argument("--out", default="runs/bench_learn")
+    s.add_argument("--resume", action="store_true", help="keep finished runs, continue an interrupted one")
+    s.add_argument("--json", action="store_true", help="print the report as JSON (and no progress bars)")
+    s.set_defaults(fn=_bench_learn)
 
     d = sub.add_parser("demos", help="expert demonstrations").add_subparsers(dest="sub", required=True)
     s = d.add_parser("collect", help="record demonstrations of a scripted expert")

@@ -113,6 +113,8 @@ class Trainer:
         self._lines = False  # progress as plain lines (set by run() when stderr is not a TTY)
         self.window = self._new_window()
         self.wall_offset = 0.0  # wall time of the processes that trained this run before a resume
+        self.eval_wall = 0.0  # of the wall time, the seconds spent in evaluate()
+        self.on_eval: Optional[Callable[[dict], None]] = None  # called with every evaluation record
         self.best: Optional[dict] = None  # {"success", "step", "actor"}: best on the validation pairs
         self.last_eval: Optional[dict] = None  # the evaluation at the checkpoint's step, if logged
         self.obs = None
@@ -152,7 +154,12 @@ class Trainer:
         self.metrics.flush()
 
     def wall(self) -> float:
+        """Seconds this run has trained for, over all its processes (evaluations included)."""
         return self.wall_offset + time.time() - self.t0
+
+    def train_wall(self) -> float:
+        """:meth:`wall` less the time spent evaluating: the training clock, s."""
+        return self.wall() - self.eval_wall
 
     def _log_window(self) -> None:
         w = self.window
@@ -193,8 +200,9 @@ class Trainer:
         """The deterministic actor on the fixed evaluation pairs (the learning curve); with
         ``select_best``, also on the validation pairs, keeping the best actor."""
         tc = self.cfg.train
+        t0 = time.time()
         rec = {"kind": "eval", "step": self.step, "updates": self.agent.updates, "wall": round(self.wall(), 3),
-               **self._rollout(self.agent.act, tc.eval_seed)}
+               "train_wall": round(self.train_wall(), 3), **self._rollout(self.agent.act, tc.eval_seed)}
         if tc.select_best:
             val = self._rollout(self.agent.act, tc.val_seed)
             rec["val_success"] = val["success"]
@@ -206,6 +214,9 @@ class Trainer:
             self.tb.add_scalar(f"eval/{k}_rate", rec[k], self.step)
         if "val_success" in rec:
             self.tb.add_scalar("eval/val_success", rec["val_success"], self.step)
+        self.eval_wall += time.time() - t0
+        if self.on_eval is not None:
+            self.on_eval(rec)
         return rec
 
     def _finish_selection(self, last_eval: dict) -> dict:
@@ -231,7 +242,7 @@ class Trainer:
                  "rng": self.rng, "sim": self.env.state_dict(), "obs": self.obs, "step": self.step,
                  "nstep": self.nstep.state_dict(),
                  "updates_due": self.updates_due, "episodes": self.episodes, "ep_return": self.ep_return,
-                 "recent": list(self.recent), "window": self.window, "wall": self.wall(), "best": self.best,
+                 "recent": list(self.recent), "window": self.window, "wall": self.wall(), "eval_wall": self.eval_wall, "best": self.best,
                  "torch_rng": torch.get_rng_state(), "config": to_dict(self.cfg)}
         atomic_torch_save(state, ck / "state.pt")
         save_policy_checkpoint(ck / "latest.pt", self.agent.actor, to_dict(self.cfg), self.plugins.metadata,
@@ -262,6 +273,7 @@ class Trainer:
         self.episodes, self.ep_return = st["episodes"], st["ep_return"]
         self.recent = deque(st["recent"], maxlen=100)
         self.window, self.wall_offset = st["window"], st["wall"]
+        self.eval_wall = st.get("eval_wall", 0.0)  # states written before the training clock: none
         self.best = st.get("best")
         torch.set_rng_state(st["torch_rng"])
         self.last_eval = trim_logs(self.out, self.step, self.agent.updates)
@@ -295,7 +307,9 @@ class Trainer:
             self.tb.add_scalar("q/mean", info["q_mean"], u)
             self.tb.add_scalar("q/max", info["q_max"], u)
 
-    def run(self, total_steps: Optional[int] = None) -> dict:
+    def run(self, total_steps: Optional[int] = None, max_train_s: Optional[float] = None) -> dict:
+        """Train up to ``total_steps`` env steps (None: ``train.steps``) or, with ``max_train_s``,
+        until the training clock (:meth:`train_wall`, s) reaches it, whichever comes first."""
         tc = self.cfg.train
         total = int(total_steps if total_steps is not None else tc.steps)
         self.out.mkdir(parents=True, exist_ok=True)
@@ -316,7 +330,7 @@ class Trainer:
         last_eval = self.last_eval
         u0, t_bar = self.agent.updates, time.time()
         try:
-            while self.step < total:
+            while self.step < total and (max_train_s is None or self.train_wall() < max_train_s):
                 self.env.sim.goal_distance = self.goal_distance()
                 a = self._act(self.obs)
                 next_obs, r, term, trunc, info = self.env.step(a)
@@ -363,8 +377,8 @@ class Trainer:
             last_eval = self.evaluate()
         self.save()
         final = self._finish_selection(last_eval) if self.cfg.train.select_best else last_eval
-        summary = {"step": self.step, "updates": self.agent.updates, "wall": self.wall(), "final_eval": final,
-                   "last_eval": last_eval}
+        summary = {"step": self.step, "updates": self.agent.updates, "wall": self.wall(),
+                   "train_wall": self.train_wall(), "final_eval": final, "last_eval": last_eval}
         (self.out / "done.json").write_text(json.dumps(summary, indent=2))
         self.tb.close()
         self.metrics.close()
@@ -372,7 +386,8 @@ class Trainer:
 
 
 def train(cfg, out: str | Path, plugins: PluginsLike = None, resume: bool = False, progress: bool = True,
-          total_steps: Optional[int] = None, max_threads: Optional[int] = None) -> dict:
+          total_steps: Optional[int] = None, max_threads: Optional[int] = None,
+          max_train_s: Optional[float] = None, on_eval: Optional[Callable[[dict], None]] = None) -> dict:
     """Train one run of ``cfg`` with ``plugins`` (see :class:`Trainer`) into ``out``; with ``resume``
     continue from its last checkpoint.
 
@@ -382,13 +397,15 @@ def train(cfg, out: str | Path, plugins: PluginsLike = None, resume: bool = Fals
     replaced: the same config and seed write them again), and a finished run is returned as it is
     unless ``train.steps`` (or ``total_steps``) now asks for more. ``max_threads``: the CPUs this run
     may use, a cap on ``agent.parallel_threads`` that leaves the results and the stored config as they are
-    (`reproduce` gives each of its concurrent runs its share of the cores)."""
+    (`reproduce` gives each of its concurrent runs its share of the cores). ``max_train_s`` also ends
+    the run when its training clock (wall time less evaluations, s) reaches it; ``on_eval`` is called
+    with every evaluation record (`expertnav bench learn` uses both)."""
     out = Path(out)
     _refuse_a_run(out, resume)  # before run_lock creates the folder
     created = not out.exists()
     try:
         with run_lock(out):
-            return _train(cfg, out, plugins, resume, progress, total_steps, max_threads)
+            return _train(cfg, out, plugins, resume, progress, total_steps, max_threads, max_train_s, on_eval)
     except BaseException:
         if created and {p.name for p in out.iterdir()} <= {".lock"}:  # refused before writing anything
             (out / ".lock").unlink(missing_ok=True)
@@ -407,9 +424,11 @@ def _refuse_a_run(out: Path, resume: bool) -> list[str]:
 
 
 def _train(cfg, out: Path, plugins: PluginsLike, resume: bool, progress: bool, total_steps: Optional[int],
-           max_threads: Optional[int] = None) -> dict:
+           max_threads: Optional[int] = None, max_train_s: Optional[float] = None,
+           on_eval: Optional[Callable[[dict], None]] = None) -> dict:
     found = _refuse_a_run(out, resume)  # again under the lock: another process may have started one
     t = Trainer(cfg, out, plugins, progress=progress, max_threads=max_threads)
+    t.on_eval = on_eval
     total = int(total_steps if total_steps is not None else cfg.train.steps)
     if resume and not t.load():
         if set(found) & {"checkpoints/latest.pt", "done.json"}:
@@ -429,7 +448,7 @@ def _train(cfg, out: Path, plugins: PluginsLike, resume: bool, progress: bool, t
             print(f"expertnav: {out} already finished {t.step} env steps; pass a larger --steps to train on")
         return json.loads((out / "done.json").read_text())
     (out / "done.json").unlink(missing_ok=True)  # a continued run is unfinished until it ends
-    return t.run(total_steps)
+    return t.run(total_steps, max_train_s)
 def format_summary(summary: dict, pairs: int) -> str:
     """The line `expertnav train` prints: the run's policy (latest.pt) is the best-validated actor,
     which may be an earlier one than the last; both are named then."""

@@ -35,16 +35,15 @@ def _tqdm_callback(total: int):
     return _Bar()
 
 
-def run_sb3_peer(out: str | Path, steps: int, demos: str | Path, seed: int = 0, eval_episodes: int = 100,
-                 eval_seed: int = 12345, coefficients: Optional[dict] = None, progress: bool = False,
-                 num_envs: int = 16, updates_per_step: float = 0.25) -> dict:
-    """Train SB3 TD3 for ``steps`` env steps and evaluate it; returns and writes the result.
+def sb3_td3(out: Path, reward_fn, seed: int = 0, num_envs: int = 16, updates_per_step: float = 0.25,
+            world: str = "training_arena"):
+    """SB3's TD3 on ``num_envs`` copies of ``expertnav/Nav-v0`` in ``world`` with ``reward_fn`` (an
+    eq-18 reward, :func:`expertnav.method.rewards.make_reward`), logging CSV into ``out/sb3_logs``.
 
-    ``num_envs`` copies of ``expertnav/Nav-v0`` in SB3's ``DummyVecEnv`` and
-    ``num_envs * updates_per_step`` gradient steps per vector step: the env steps and the number of
-    updates of our recipe (16 envs, 0.25 updates per env step). ``num_envs=1, updates_per_step=1``
-    is SB3's single-env default (one update per env step, 4x our updates: ~2 h for 300k steps here).
-    """
+    SB3's defaults throughout (MlpPolicy [400, 300], batch 256, Adam 1e-3, its replay buffer), except
+    ``num_envs * updates_per_step`` gradient steps per vector step and Gaussian exploration noise
+    0.1 (SB3's TD3 has none by default; 0.1 is the value of its documentation's example and of
+    rl-baselines3-zoo). Torch runs on one thread, as our learner does."""
     import torch
     from stable_baselines3 import TD3
     from stable_baselines3.common.env_util import make_vec_env
@@ -52,24 +51,37 @@ def run_sb3_peer(out: str | Path, steps: int, demos: str | Path, seed: int = 0, 
     from stable_baselines3.common.noise import NormalActionNoise
 
     from expertnav.core.env import ENV_ID, register_envs
+
+    torch.set_num_threads(1)
+    register_envs()
+    env = make_vec_env(ENV_ID, n_envs=num_envs, seed=seed, env_kwargs={"world": world, "reward_fn": reward_fn})
+    gradient_steps = max(1, int(round(num_envs * updates_per_step)))
+    model = TD3("MlpPolicy", env, seed=seed, verbose=0, device="cpu", gradient_steps=gradient_steps,
+                action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)))
+    # its training stats as CSV in the run folder (SB3's default logger makes a folder in /tmp)
+    model.set_logger(configure(str(out / "sb3_logs"), ["csv"]))
+    return model
+
+
+def run_sb3_peer(out: str | Path, steps: int, demos: str | Path, seed: int = 0, eval_episodes: int = 100,
+                 eval_seed: int = 12345, coefficients: Optional[dict] = None, progress: bool = False,
+                 num_envs: int = 16, updates_per_step: float = 0.25) -> dict:
+    """Train SB3 TD3 (:func:`sb3_td3`, ``hc_obs`` reward) for ``steps`` env steps and evaluate it;
+    returns and writes the result.
+
+    ``num_envs`` copies of ``expertnav/Nav-v0`` in SB3's ``DummyVecEnv`` and
+    ``num_envs * updates_per_step`` gradient steps per vector step: the env steps and the number of
+    updates of our recipe (16 envs, 0.25 updates per env step). ``num_envs=1, updates_per_step=1``
+    is SB3's single-env default (one update per env step, 4x our updates: ~2 h for 300k steps here).
+    """
     from expertnav.experiments.evaluate import evaluate_policy
     from expertnav.method.rewards import make_reward
     from expertnav.core.rollout import rollout_pairs
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(1)
-    register_envs()
-    env = make_vec_env(ENV_ID, n_envs=num_envs, seed=seed,
-                       env_kwargs={"world": "training_arena", "reward_fn": make_reward("hc_obs")})
-    gradient_steps = max(1, int(round(num_envs * updates_per_step)))
-    # SB3 defaults throughout (MlpPolicy [400, 300], batch 256, Adam 1e-3, its replay buffer), except
-    # the update count above and Gaussian exploration noise (SB3's TD3 has none by default; 0.1 is
-    # the value of its documentation's example and of rl-baselines3-zoo)
-    model = TD3("MlpPolicy", env, seed=seed, verbose=0, device="cpu", gradient_steps=gradient_steps,
-                action_noise=NormalActionNoise(np.zeros(2), 0.1 * np.ones(2)))
-    # its training stats as CSV in the run folder (SB3's default logger makes a folder in /tmp)
-    model.set_logger(configure(str(out / "sb3_logs"), ["csv"]))
+    model = sb3_td3(out, make_reward("hc_obs"), seed, num_envs, updates_per_step)
+    gradient_steps = model.gradient_steps
     t0 = time.time()
     model.learn(total_timesteps=int(steps), callback=_tqdm_callback(int(steps)) if progress else None)
     wall = time.time() - t0

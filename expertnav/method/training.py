@@ -43,10 +43,11 @@ def method_plugins(cfg: Config) -> core_train.Plugins:
 
 
 def train(cfg: Config, out: str | Path, resume: bool = False, progress: bool = True,
-          total_steps: Optional[int] = None, max_threads: Optional[int] = None) -> dict:
+          total_steps: Optional[int] = None, max_threads: Optional[int] = None,
+          max_train_s: Optional[float] = None, on_eval=None) -> dict:
     """:func:`expertnav.core.train.train` of a method config with :func:`method_plugins`."""
     return core_train.train(cfg, out, method_plugins, resume=resume, progress=progress, total_steps=total_steps,
-                            max_threads=max_threads)
+                            max_threads=max_threads, max_train_s=max_train_s, on_eval=on_eval)
 
 
 def train_command(config=None, out=None, steps=None, seed=None, resume=False, device=None) -> dict:
