@@ -287,8 +287,28 @@ class AgentConfig:
     expertnav.core.agents.td3) or a mapping such as ``{type: mlp, hidden: [256, 256], layer_norm:
     true}`` (:class:`MLPNetworkConfig`, trained by the plain autograd agent of
     expertnav.core.agents.autograd). A stored config without this key is 'paper'."""
+    bc_alpha: Optional[float] = None
+    """Not in the paper: a behaviour-cloning term on the batch's expert (E) rows in the actor's
+    loss, TD3+BC's (Fujimoto & Gu 2021, eq 3): ``-lambda mean_B Q_1(s, A(s)) + mean_E |A(s) -
+    a|^2`` with ``lambda = bc_alpha / mean_B |Q_1(s, A(s))|`` (their alpha 2.5; 0 clones alone).
+    None: off, the deterministic policy gradient alone. Trained by the plain autograd agent
+    (expertnav.core.agents.autograd), also with the paper's networks."""
+    bc_q_filter: bool = False
+    """With ``bc_alpha``: clone an expert row only where ``Q_1(s, a_expert) > Q_1(s, A(s))``
+    (DDPGfD's Q-filter, Nair et al. 2018)."""
+    target_networks: bool = True
+    """False (not in the paper; CrossQ-like, Bhatt et al. 2024): no target networks, the TD target
+    uses the online actor and critics, and there is no soft update. Trained by the plain autograd agent."""
+
+    def autograd_only(self) -> list[str]:
+        """The keys set here that the closed-form agent of the paper's networks does not implement
+        (with them, the paper's networks get the plain autograd agent)."""
+        return [k for k, on in (("bc_alpha", self.bc_alpha is not None),
+                                ("target_networks", not self.target_networks)) if on]
 
     def validate(self) -> None:
+        if self.bc_alpha is not None:
+            _require(0 <= self.bc_alpha < math.inf, "bc_alpha", "finite and >= 0 (or null: off)", self.bc_alpha)
         if self.parallel_threads < 1:
             raise ValueError(f"parallel_threads must be >= 1, got {self.parallel_threads}")
         if self.algo not in ("td3", "ddpg"):

@@ -207,40 +207,66 @@ class MixedSampler:
 
     ``e_batch = 0`` takes H alone (``e`` may then be None). The numpy Generator ``rng`` is held
     here, so a run's batches follow from its seed; :meth:`state_dict` saves it for resuming.
+
+    With ``e_batch_start`` (not in the paper), the fixed buffer's share starts at that many of the
+    batch and falls linearly to ``e_batch`` over the first ``anneal`` batches, the batch size
+    ``h_batch + e_batch`` staying the same: batch k takes
+    ``round(e_batch_start + (e_batch - e_batch_start) * min(1, k / anneal))`` from ``e``.
     """
 
     def __init__(self, h: ReplayBuffer, e: Optional[FixedBuffer] = None, h_batch: int = 40,
-                 e_batch: int = 2, rng: Union[np.random.Generator, int, None] = None) -> None:
+                 e_batch: int = 2, rng: Union[np.random.Generator, int, None] = None,
+                 e_batch_start: Optional[int] = None, anneal: int = 0) -> None:
         if h_batch < 0 or e_batch < 0 or h_batch + e_batch == 0:
             raise ValueError(f"need h_batch, e_batch >= 0 and a non-empty batch, got {h_batch}, {e_batch}")
-        if e_batch > 0 and (e is None or len(e) == 0):
+        if (e_batch > 0 or e_batch_start) and (e is None or len(e) == 0):
             raise ValueError("e_batch > 0 needs a non-empty fixed buffer (the expert buffer E)")
+        if e_batch_start is not None and not 0 <= e_batch_start <= h_batch + e_batch:
+            raise ValueError(f"e_batch_start must be in [0, h_batch + e_batch], got {e_batch_start}")
+        if anneal < 0:
+            raise ValueError(f"anneal must be >= 0, got {anneal}")
         self.h, self.e = h, e
         self.h_batch, self.e_batch = int(h_batch), int(e_batch)
+        self.e_batch_start, self.anneal = e_batch_start, int(anneal)
+        self.drawn = 0  #: batches sampled so far (the annealing's clock)
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-        self._extra = np.r_[np.zeros(self.h_batch, bool), np.ones(self.e_batch, bool)]
 
     @property
     def batch_size(self) -> int:
         return self.h_batch + self.e_batch
 
+    def e_share(self, k: int) -> int:
+        """Samples from ``e`` in batch ``k`` (0-based): ``e_batch``, or the annealed share."""
+        if self.e_batch_start is None:
+            return self.e_batch
+        f = 1.0 if self.anneal == 0 else min(1.0, k / self.anneal)
+        return int(round(self.e_batch_start + (self.e_batch - self.e_batch_start) * f))
+
     def sample(self) -> Batch:
         """obs (B, 24), act (B, 2), rew (B,), next_obs (B, 24), done (B,), extra (B,) bool;
-        B = h_batch + e_batch, rows ``[:h_batch]`` from H and ``[h_batch:]`` from the fixed buffer."""
-        if self.e_batch == 0:
-            out = self.h.sample(self.h_batch, self.rng)
-        elif self.h_batch == 0:
-            out = self.e.sample(self.e_batch, self.rng)
+        B = h_batch + e_batch, rows ``[:B - e]`` from H and the last ``e`` (:meth:`e_share`) from
+        the fixed buffer."""
+        n_e = self.e_share(self.drawn)
+        self.drawn += 1
+        return self._draw(self.batch_size - n_e, n_e)
+
+    def _draw(self, n_h: int, n_e: int) -> Batch:
+        if n_e == 0:
+            out = self.h.sample(n_h, self.rng)
+        elif n_h == 0:
+            out = self.e.sample(n_e, self.rng)
         else:
-            hb = self.h.sample(self.h_batch, self.rng)
-            eb = self.e.sample(self.e_batch, self.rng)
+            hb = self.h.sample(n_h, self.rng)
+            eb = self.e.sample(n_e, self.rng)
             out = {k: np.concatenate([hb[k], eb[k]]) for k in FIELDS}
-        out["extra"] = self._extra.copy()
+        out["extra"] = np.r_[np.zeros(n_h, bool), np.ones(n_e, bool)]
         return out
 
     def state_dict(self) -> dict[str, Any]:
-        """The Generator's state (the buffers checkpoint themselves)."""
-        return {"rng": self.rng.bit_generator.state, "h_batch": self.h_batch, "e_batch": self.e_batch}
+        """The Generator's state and the batches drawn (the buffers checkpoint themselves)."""
+        return {"rng": self.rng.bit_generator.state, "h_batch": self.h_batch, "e_batch": self.e_batch,
+                "drawn": self.drawn}
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         self.rng.bit_generator.state = state["rng"]
+        self.drawn = int(state.get("drawn", 0))

@@ -63,6 +63,11 @@ class Plugins:
     """A fixed batch source mixed into every batch (the method's expert buffer E), or None."""
     extra_batch: int = 0
     """Samples per update from ``extra`` (0: every batch from H alone)."""
+    extra_batch_start: Optional[int] = None
+    """Samples from ``extra`` in the first batch, annealed linearly to ``extra_batch`` over
+    ``extra_anneal`` updates at a constant batch size (:class:`MixedSampler`); None: no annealing."""
+    extra_anneal: int = 0
+    """Updates over which the share of ``extra`` anneals from ``extra_batch_start``."""
     metadata: Optional[dict] = None
     """Stored with every policy checkpoint under ``"method"`` (e.g. the reward's coefficients)."""
 
@@ -103,7 +108,8 @@ class Trainer:
         self.H = ReplayBuffer(cfg.buffer.capacity)
         self.nstep = NStepAccumulator(cfg.env.num_envs, cfg.buffer.n_step, cfg.agent.discount)
         self.sampler = MixedSampler(self.H, self.plugins.extra, cfg.buffer.h_batch, self.plugins.extra_batch,
-                                    rng=np.random.default_rng(tc.seed + 7))
+                                    rng=np.random.default_rng(tc.seed + 7),
+                                    e_batch_start=self.plugins.extra_batch_start, anneal=self.plugins.extra_anneal)
         self.rng = np.random.default_rng(tc.seed + 3)  # exploration noise and warm-up actions
         self.step = 0  # env steps (summed over the batch)
         self.updates_due = 0.0
@@ -239,6 +245,7 @@ class Trainer:
     def save(self) -> None:
         ck = self.out / "checkpoints"
         state = {"agent": self.agent.state_dict(), "H": self.H.state_dict(), "sampler_rng": self.sampler.rng,
+                 "sampler_drawn": self.sampler.drawn,
                  "rng": self.rng, "sim": self.env.state_dict(), "obs": self.obs, "step": self.step,
                  "nstep": self.nstep.state_dict(),
                  "updates_due": self.updates_due, "episodes": self.episodes, "ep_return": self.ep_return,
@@ -266,6 +273,7 @@ class Trainer:
         self.agent.load_state_dict(st["agent"])
         self.H.load_state_dict(st["H"])
         self.sampler.rng, self.rng = st["sampler_rng"], st["rng"]
+        self.sampler.drawn = int(st.get("sampler_drawn", self.agent.updates))  # one batch per update
         self.env.load_state_dict(st["sim"])  # the env's own state_dict(); it counts as reset
         if "nstep" in st:
             self.nstep.load_state_dict(st["nstep"])

@@ -42,9 +42,19 @@ class BufferConfig(ReplayConfig):
     """Samples drawn from E per update; 0 is 'w/o buffer' (then h_batch is the whole batch)."""
     demos: Optional[str] = None
     """Folder of demonstration JSON files that fills E (required when e_batch > 0)."""
+    e_batch_start: Optional[int] = None
+    """Not in the paper: samples from E in the first update, falling linearly to ``e_batch`` over
+    ``e_anneal_steps`` updates while the batch stays ``h_batch + e_batch`` (H takes the rest;
+    expertnav.core.replay.MixedSampler). None: every batch takes ``e_batch`` from E."""
+    e_anneal_steps: int = 0
+    """Updates over which E's share anneals from ``e_batch_start`` to ``e_batch``."""
 
     def validate(self) -> None:
         _require(self.e_batch >= 0, "e_batch", ">= 0", self.e_batch)
+        _require(self.e_anneal_steps >= 0, "e_anneal_steps", ">= 0", self.e_anneal_steps)
+        if self.e_batch_start is not None:
+            _require(0 <= self.e_batch_start <= self.h_batch + self.e_batch, "e_batch_start",
+                     "in [0, h_batch + e_batch]", self.e_batch_start)
         super().validate()
 
     def extra_batch(self) -> int:

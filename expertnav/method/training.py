@@ -32,13 +32,14 @@ def method_plugins(cfg: Config) -> core_train.Plugins:
     """The reward, E (when ``buffer.e_batch > 0``) and the checkpoint metadata of ``cfg``."""
     reward_fn = reward_from_config(cfg.reward)
     E = None
-    if cfg.buffer.e_batch > 0:
+    if cfg.buffer.e_batch > 0 or cfg.buffer.e_batch_start:
         if not cfg.buffer.demos:
             raise ConfigError(f"buffer.e_batch is {cfg.buffer.e_batch} but buffer.demos is not set: give the "
                               "folder of demonstrations that fills E, or set buffer.e_batch: 0 ('w/o buffer'); "
                               "recipe.yaml is the base of the method configs, not a method")
         E = build_expert_buffer(cfg.buffer.demos, reward_fn, cfg.buffer.n_step, cfg.agent.discount)
     return core_train.Plugins(reward_fn=reward_fn, extra=E, extra_batch=cfg.buffer.e_batch,
+                              extra_batch_start=cfg.buffer.e_batch_start, extra_anneal=cfg.buffer.e_anneal_steps,
                               metadata={"coefficients": coefficients(cfg)})
 
 

@@ -107,7 +107,7 @@ def _run_until_killed(t, step=None):
     t.metrics.close()
 
 
-def _metrics(out, drop=("wall",)):
+def _metrics(out, drop=("wall", "train_wall")):  # the timings
     recs = [json.loads(line) for line in (out / "metrics.jsonl").read_text().splitlines()]
     return [{k: v for k, v in r.items() if k not in drop} for r in recs]
 

@@ -10,7 +10,12 @@ the same update (``tests/core/agents/test_autograd.py`` compares them update for
 The API is the closed-form agent's, so the trainer and the benches use either: ``act``, ``update``,
 ``update_many``, ``state_dict`` / ``load_state_dict``, ``updates``, and the batch dict (``obs``,
 ``act``, ``rew``, ``next_obs``, ``done``, optional ``horizon`` m of n-step targets, see
-:mod:`expertnav.core.nstep`).
+:mod:`expertnav.core.nstep`, and optional ``extra``, the rows from the expert buffer E).
+
+Two levers not in the paper, both off by default (then the update is the one above, bit for bit):
+``AgentConfig.bc_alpha`` adds TD3+BC's behaviour cloning on E's rows to the actor's loss
+(optionally behind DDPGfD's Q-filter, ``bc_q_filter``), and ``target_networks: false`` takes the
+TD target from the online networks (CrossQ-like: no target networks, no soft update).
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ from torch import Tensor, nn
 from expertnav.core.config import AgentConfig, to_dict
 from expertnav.core.constants import ACT_DIM, OBS_DIM
 
-Batch = Mapping[str, Any]  #: obs (B,24), act (B,2), rew (B,), next_obs (B,24), done (B,) [, horizon (B,)]
+Batch = Mapping[str, Any]  #: obs (B,24), act (B,2), rew (B,), next_obs (B,24), done (B,) [, horizon, extra (B,)]
 
 
 class AutogradTD3:
@@ -46,8 +51,11 @@ class AutogradTD3:
         self.policy_delay = cfg.policy_delay if self.delayed else 1  # d of Algorithm 1
         self.actor = actor.to(self.device)  # A (phi)
         self.critics = nn.ModuleList(critics).to(self.device)  # C_k (theta_k)
-        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)  # A' (phi')
-        self.critics_target = copy.deepcopy(self.critics).requires_grad_(False)  # C'_k (theta'_k)
+        if cfg.target_networks:
+            self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)  # A' (phi')
+            self.critics_target = copy.deepcopy(self.critics).requires_grad_(False)  # C'_k (theta'_k)
+        else:  # no target networks: A' = A, C'_k = C_k (read under no_grad)
+            self.actor_target, self.critics_target = self.actor, self.critics
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
         self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.critic_lr)
         self.noise_rng = torch.Generator(device=self.device)  # the smoothing noise eps
@@ -64,7 +72,7 @@ class AutogradTD3:
     def update(self, batch: Batch) -> dict[str, Optional[float]]:
         """One critic update and, every ``policy_delay``-th, one actor and target update."""
         cfg = self.cfg
-        s, a, r, s2, d, m = self._tensors(batch)
+        s, a, r, s2, d, m, e = self._tensors(batch)
         self.updates += 1
 
         with torch.no_grad():
@@ -90,18 +98,40 @@ class AutogradTD3:
         if self.updates % self.policy_delay == 0:
             # delayed policy update (TD3 section 5.2): the deterministic policy gradient through
             # C_1, ascending mean_B C_1(s, A(s)) (Silver et al. 2014)
-            actor_loss = -self.critics[0](s, self.actor(s)).mean()
+            pi = self.actor(s)
+            q_pi = self.critics[0](s, pi)
+            if cfg.bc_alpha is None:
+                actor_loss = -q_pi.mean()
+            else:
+                actor_loss = self.bc_actor_loss(s, a, e, pi, q_pi)
             self.actor_opt.zero_grad()
             actor_loss.backward()
             self.actor_opt.step()
-            # Polyak averaging of the targets (section 5.2): theta' <- theta' + tau (theta - theta')
-            self._soft_update(self.actor, self.actor_target)
-            self._soft_update(self.critics, self.critics_target)
+            if cfg.target_networks:
+                # Polyak averaging of the targets (section 5.2): theta' <- theta' + tau (theta - theta')
+                self._soft_update(self.actor, self.actor_target)
+                self._soft_update(self.critics, self.critics_target)
 
         return {"critic_loss": critic_loss.item(),
                 "actor_loss": None if actor_loss is None else actor_loss.item(),
                 "q_mean": q[0].mean().item(), "q_max": q[0].max().item(),  # critic 1's Q(s, a)
                 "target_q_mean": y.mean().item(), "target_q_max": y.max().item()}
+
+    def bc_actor_loss(self, s: Tensor, a: Tensor, e: Optional[Tensor], pi: Tensor, q_pi: Tensor) -> Tensor:
+        """TD3+BC's actor loss (Fujimoto & Gu 2021, eq 3) with the cloning on the expert rows ``e``
+        (B, 1) bool only: ``-lambda mean_B Q_1(s, pi) + sum_E |pi - a|^2 / |E|``, ``lambda = alpha /
+        mean_B |Q_1(s, pi)|`` (held constant); with ``bc_q_filter`` an expert row counts only where
+        ``Q_1(s, a) > Q_1(s, pi)`` (DDPGfD). ``s`` (B, 24), ``a``, ``pi`` (B, 2), ``q_pi`` (B, 1)."""
+        lam = self.cfg.bc_alpha / q_pi.abs().mean().detach().clamp_min(1e-6)
+        loss = -lam * q_pi.mean()
+        if e is None or not bool(e.any()):
+            return loss
+        keep = e
+        if self.cfg.bc_q_filter:
+            with torch.no_grad():
+                keep = e & (self.critics[0](s, a) > q_pi)
+        sq = ((pi - a) ** 2).sum(1, keepdim=True) * keep
+        return loss + sq.sum() / e.sum()
 
     def update_many(self, batches: Sequence[Batch]) -> list[dict[str, Optional[float]]]:
         """:meth:`update` on each batch in turn (the trainer's call, the updates of one env step)."""
@@ -112,14 +142,16 @@ class AutogradTD3:
         for p, p_t in zip(net.parameters(), target.parameters()):
             p_t.lerp_(p, self.cfg.tau)
 
-    def _tensors(self, batch: Batch) -> tuple[Tensor, ...]:
+    def _tensors(self, batch: Batch) -> tuple[Optional[Tensor], ...]:
         """The batch as float32 tensors on the device: s, a (B, 24 / 2); r, d, m columns (B, 1)
-        (m None without a ``horizon``)."""
+        (m None without a ``horizon``); e (B, 1) bool, the expert rows (None without ``extra``)."""
         def t(key: str, width: int) -> Tensor:
             return torch.as_tensor(batch[key], dtype=torch.float32, device=self.device).reshape(-1, width)
 
         m = t("horizon", 1) if batch.get("horizon") is not None else None
-        return t("obs", OBS_DIM), t("act", ACT_DIM), t("rew", 1), t("next_obs", OBS_DIM), t("done", 1), m
+        e = batch.get("extra")
+        e = None if e is None else torch.as_tensor(e, dtype=torch.bool, device=self.device).reshape(-1, 1)
+        return t("obs", OBS_DIM), t("act", ACT_DIM), t("rew", 1), t("next_obs", OBS_DIM), t("done", 1), m, e
 
     def state_dict(self) -> dict[str, Any]:
         """A snapshot (deep copy) of networks, targets, optimizers, update counter and noise RNG."""

@@ -40,10 +40,11 @@ def make_critic(cfg: AgentConfig) -> nn.Module:
 
 def make_agent(cfg: AgentConfig, seed: int = 0) -> Agent:
     """The agent of ``cfg.algo`` ('td3' or 'ddpg') over ``cfg.network``, initialised from ``seed``:
-    closed-form for the paper's networks, plain autograd for any other."""
+    closed-form for the paper's networks, plain autograd for any other and for the paper's with a
+    key the closed form lacks (:meth:`AgentConfig.autograd_only`: ``bc_alpha``, no target networks)."""
     if cfg.algo not in ALGOS:
         raise ValueError(f"unknown agent algo {cfg.algo!r}; expected one of {sorted(ALGOS)}")
-    if cfg.network == "paper":
+    if cfg.network == "paper" and not cfg.autograd_only():
         return (TD3 if cfg.algo == "td3" else DDPG)(cfg, seed)
     cls = AutogradTD3 if cfg.algo == "td3" else AutogradDDPG
     with torch.random.fork_rng(devices=[]):  # the seed fixes the initial weights, on every device
