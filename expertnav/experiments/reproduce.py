@@ -21,17 +21,32 @@ from pathlib import Path
 from typing import Optional
 
 from expertnav.core.agents.threads import cores
-from expertnav.core.config import from_dict, to_dict
-from expertnav.method.config import Config, load_config
+from expertnav.core.config import deep_update, from_dict, to_dict
+from expertnav.method.config import Config
 from expertnav.experiments.paper import DDPG_METHODS, METHODS
 
 CONFIG_DIR = Path(__file__).parents[1] / "configs"
 QUICK = {"budget": 3000, "seeds": 1, "demos": 24, "eval_episodes": 20}
+#: the training recipes under every method's config: ours (measured departures) and the paper's
+RECIPES = {"default": "recipe.yaml", "paper": "paper.yaml"}
+
+
+def _method_data(path: Path, recipe: str) -> dict:
+    """A method config file's mapping on ``recipe``'s file (:data:`RECIPES`) in place of its ``base:``."""
+    from expertnav.core.config import ConfigError, deep_update, read_config_yaml, read_yaml
+
+    if recipe not in RECIPES:
+        raise ValueError(f"unknown recipe {recipe!r}; expected one of {sorted(RECIPES)}")
+    data = read_yaml(path)
+    if data.pop("base", None) != RECIPES["default"]:
+        raise ConfigError(f"{path}: base: expected {RECIPES['default']}, the recipe that --recipe replaces")
+    return deep_update(read_config_yaml(CONFIG_DIR / RECIPES[recipe]), data)
 
 
 def method_config(method: str, demos: Path, budget: Optional[int], seed: int, eval_episodes: int,
-                  quick: bool = False) -> Config:
-    """The packaged config of ``method`` pointed at this comparison's demos and coefficients."""
+                  quick: bool = False, recipe: str = "default") -> Config:
+    """The packaged config of ``method`` on ``recipe`` (:data:`RECIPES`) pointed at this
+    comparison's demos and coefficients."""
     table = {**METHODS, **DDPG_METHODS}
     if method not in table:
         raise ValueError(f"unknown method {method!r}; expected one of {sorted(table)}")
@@ -41,7 +56,8 @@ def method_config(method: str, demos: Path, budget: Optional[int], seed: int, ev
     if quick:
         over["train"].update(warmup_steps=500, log_every=500, checkpoint_every=1000, eval_every=1500)
         over["buffer"] = {"capacity": 100_000}
-    cfg = load_config(CONFIG_DIR / table[method][1], over)
+    path = CONFIG_DIR / table[method][1]
+    cfg = from_dict(Config, deep_update(_method_data(path, recipe), over), where=f"{path}:")
     cfg.reward.coefficients = str(demos / "coefficients.yaml") if cfg.reward.name == "expert" else None
     if cfg.buffer.e_batch > 0:
         cfg.buffer.demos = str(demos)
@@ -372,11 +388,15 @@ def _check_backend(backend: str) -> None:
 
 def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, backend: str = "local",
               quick: bool = False, ray_address: Optional[str] = None, ddpg: bool = False,
-              methods: Optional[list[str]] = None, workers: Optional[int] = None, peer: bool = False) -> Path:
-    """Collect/fit, train every method x seed, evaluate, and write DIR/report.md."""
+              methods: Optional[list[str]] = None, workers: Optional[int] = None, peer: bool = False,
+              recipe: str = "default") -> Path:
+    """Collect/fit, train every method x seed on ``recipe`` (:data:`RECIPES`: 'default' is
+    recipe.yaml, 'paper' paper.yaml), evaluate, and write DIR/report.md."""
     from expertnav.experiments.report import write_report
 
     _check_backend(backend)
+    if recipe not in RECIPES:  # before any work
+        raise ValueError(f"unknown recipe {recipe!r}; expected one of {sorted(RECIPES)}")
     if backend == "ray":
         _check_reachable(ray_address)
     out = Path(out).absolute()  # the runs' configs name the demos; a Ray worker's cwd is not ours
@@ -389,7 +409,7 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
     jobs = []
     for m in names:
         for s in range(seeds):
-            cfg = method_config(m, demos, budget, s, eval_episodes, quick=quick)
+            cfg = method_config(m, demos, budget, s, eval_episodes, quick=quick, recipe=recipe)
             run = out / "runs" / m / f"seed_{s}"
             if (run / "done.json").exists():  # before any work: a folder of other runs fails now, not hours later
                 _check_same_run(run, cfg)
@@ -409,7 +429,8 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
                     futs = [pool.submit(run_one, c, str(r), str(demos), max_threads=cpus) for c, r in todo]
                     for f in futs:
                         f.result()
-    _baselines(out, demos, budget or method_config("ours_w_buffer", demos, None, 0, eval_episodes).train.steps,
+    _baselines(out, demos, budget or method_config("ours_w_buffer", demos, None, 0, eval_episodes,
+                                                   recipe=recipe).train.steps,
                eval_episodes, peer)
     report = write_report(out, names, seeds, demos)
     print(f"report: {report}")

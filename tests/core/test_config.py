@@ -45,13 +45,13 @@ def test_round_trip_and_overrides(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["ours_w_buffer", "ours_wo_buffer", "hc_wo_obs", "hc_w_obs", "r1", "r2",
-                                  "ddpg_ours_w_buffer", "ddpg_r2", "make_run"])
+                                  "ddpg_ours_w_buffer", "ddpg_r2", "make_run", "paper"])
 def test_shipped_configs_load(name):
     from expertnav.experiments.reproduce import CONFIG_DIR
 
     c = load_config(CONFIG_DIR / f"{name}.yaml")
     assert c.agent.algo == ("ddpg" if name.startswith("ddpg") else "td3")
-    assert (c.buffer.e_batch > 0) == ("w_buffer" in name or name == "make_run")
+    assert (c.buffer.e_batch > 0) == ("w_buffer" in name or name in ("make_run", "paper"))
 
 
 def test_base_file_is_merged_underneath(tmp_path):

@@ -35,6 +35,25 @@ def test_method_configs_point_at_the_comparison(demos):
         method_config("nope", demos, None, 0, 10)
 
 
+@pytest.mark.parametrize("method", ["ours_w_buffer", "hc_w_obs", "ddpg_r1"])
+def test_the_recipe_is_swapped_under_each_method(demos, method):
+    from expertnav.method.config import load_config
+    from expertnav.experiments.reproduce import CONFIG_DIR, RECIPES
+
+    default = method_config(method, demos, None, 0, 10)
+    shipped = load_config(CONFIG_DIR / RECIPES["default"])  # the method's own keys over its base
+    assert default.env == shipped.env and default.train.warmup_policy == shipped.train.warmup_policy
+    paper = method_config(method, demos, None, 0, 10, recipe="paper")
+    recipe = load_config(CONFIG_DIR / RECIPES["paper"])
+    assert paper.env.num_envs == recipe.env.num_envs and paper.train.updates_per_step == recipe.train.updates_per_step
+    assert paper.buffer.n_step == 1 and paper.train.curriculum_steps == 0 and paper.agent.network == "paper"
+    # what the method file sets (reward, algorithm, batch split) stays the method's
+    assert (paper.reward, paper.agent.algo, paper.buffer.h_batch, paper.buffer.e_batch) == \
+        (default.reward, default.agent.algo, default.buffer.h_batch, default.buffer.e_batch)
+    with pytest.raises(ValueError, match="unknown recipe"):
+        method_config(method, demos, None, 0, 10, recipe="nope")
+
+
 def test_local_reproduce_resumes_and_reports(tmp_path, demos, monkeypatch):
     _tiny(monkeypatch)
     out = tmp_path / "cmp"
