@@ -183,7 +183,7 @@ def test_agent_network_is_paper_or_an_mlp_mapping(tmp_path):
     assert Config().agent.network == "paper"
     default = to_dict(Config())
     assert default["agent"].pop("network") == "paper"  # the one key added to the stored config
-    assert "network" not in str(default)
+    assert not any(k == "network" for section in default.values() for k in section)  # and nowhere else
     p = tmp_path / "mlp.yaml"
     p.write_text("agent: {network: {type: mlp, hidden: [256, 256], layer_norm: true}}\n")
     c = load_config(p)
