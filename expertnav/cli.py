@@ -198,7 +198,7 @@ def _reproduce(a):
     from expertnav.experiments.reproduce import reproduce
 
     reproduce(out=a.out, seeds=a.seeds, budget=a.budget, backend=a.backend, quick=a.quick,
-              ray_address=a.ray_address, ddpg=a.ddpg, peer=a.peer, workers=a.workers)
+              ray_address=a.ray_address, ddpg=a.ddpg, peer=a.peer, workers=a.workers, recipe=a.recipe)
 
 
 def _export(a):
@@ -434,6 +434,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--peer", action="store_true", help="also Stable-Baselines3's TD3 on hc_obs (a benchmark)")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="runs at once, local processes or Ray tasks (default: one per core)")
+    s.add_argument("--recipe", default="default", choices=["default", "paper"],
+                   help="the training recipe under every method: recipe.yaml (default) or the paper's, paper.yaml")
     s.add_argument("--quick", action="store_true")
     s.set_defaults(fn=_reproduce)
 

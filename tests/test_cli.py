@@ -67,13 +67,28 @@ def test_bad_input_is_one_line_error(tmp_path, capsys):
                                   ["reproduce", "--out", "X", "--budget", "-5"],
                                   ["reproduce", "--out", "X", "--workers", "0"],
                                   ["evaluate", "R", "--demos", "D", "--episodes", "0"],
-                                  ["train", "--out", "R", "--steps", "0"]])
+                                  ["train", "--out", "R", "--steps", "0"],
+                                  ["bench", "learn", "--out", "X", "--seeds", "0"],
+                                  ["bench", "learn", "--out", "X", "--eval-every", "0"]])
 def test_counts_must_be_positive(argv, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as e:
         main(argv)
     assert e.value.code == 2 and "expected a positive integer" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_bench_learn_refuses_a_budget_of_no_minutes(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["bench", "learn", "--out", str(tmp_path / "b"), "--minutes", "0"])
+    assert e.value.code == 2 and "expected a positive number" in capsys.readouterr().err
+    assert not (tmp_path / "b").exists()
+
+
+def test_reproduce_takes_only_a_known_recipe(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["reproduce", "--out", str(tmp_path / "c"), "--recipe", "nope"])
+    assert e.value.code == 2 and "--recipe" in capsys.readouterr().err and not (tmp_path / "c").exists()
 
 
 def test_main_job_quick(tmp_path, monkeypatch):

@@ -31,6 +31,7 @@ state here: its replay buffer alone is 200 MB).
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import time
 from pathlib import Path
@@ -271,6 +272,7 @@ def run_learn_bench(out: str | Path, seeds: int = 3, budget: LearnBudget = Learn
     if (out / "runs").exists() and not resume:
         raise ValueError(f"{out} already holds bench learn runs; pass --resume to continue them or choose another --out")
     demos = ensure_demos(out / "demos", budget.demos, seed=0)
+    load = [round(x, 2) for x in os.getloadavg()]  # the clock is wall time: a loaded machine stretches it
     runs: dict[str, list[dict]] = {name: [] for name in LEARNERS}
     total = seeds * len(LEARNERS)
     for s in range(seeds):
@@ -286,6 +288,7 @@ def run_learn_bench(out: str | Path, seeds: int = 3, budget: LearnBudget = Learn
                 _write_json(done, {"learner": name, "seed": s, "budget": budget._asdict(), "curve": curve})
             runs[name].append(summarise(curve, budget))
     res = report(runs, budget, seeds)
+    res["load_average"] = {"start": load, "end": [round(x, 2) for x in os.getloadavg()]}  # 1, 5, 15 min
     res["files"] = {"json": str(out / "learn.json"), "png": str(out / "learn.png"), "runs": str(out / "runs")}
     plot(res, out / "learn.png")
     _write_json(out / "learn.json", res)

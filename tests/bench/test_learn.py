@@ -44,6 +44,7 @@ def test_a_budget_of_seconds_writes_the_report_and_resumes_without_training(tmp_
     res = run_learn_bench(tmp_path, seeds=1, budget=budget, progress=False)
     saved = json.loads((tmp_path / "learn.json").read_text())
     assert saved["learners"].keys() == set(LEARNERS) and (tmp_path / "learn.png").stat().st_size > 0
+    assert len(saved["load_average"]["start"]) == 3 and saved["ratio_sb3_to_ours"].keys() == {str(t) for t in THRESHOLDS}
     for name in LEARNERS:
         (run,) = saved["learners"][name]
         assert run["curve"] and all(0.0 <= p["success"] <= 1.0 for p in run["curve"])
@@ -58,3 +59,4 @@ def test_a_budget_of_seconds_writes_the_report_and_resumes_without_training(tmp_
         run_learn_bench(tmp_path, seeds=1, budget=budget, progress=False)
     again = run_learn_bench(tmp_path, seeds=1, budget=budget, resume=True, progress=False)
     assert again["learners"] == res["learners"]  # the finished runs' curves, not new runs
+    assert saved["ratio_sb3_to_ours"] == res["ratio_sb3_to_ours"]
