@@ -281,7 +281,11 @@ def run_learn_bench(out: str | Path, seeds: int = 3, budget: LearnBudget = Learn
             done = run / "curve.json"
             desc = f"{name} seed {s} ({s * len(LEARNERS) + LEARNERS.index(name) + 1}/{total})"
             if done.exists():
-                curve = json.loads(done.read_text())["curve"]
+                kept = json.loads(done.read_text())
+                if kept["budget"] != budget._asdict():  # never report runs of two budgets as one
+                    raise ValueError(f"{done} was trained with {kept['budget']}, this call asks for "
+                                     f"{budget._asdict()}; use the same options or another --out")
+                curve = kept["curve"]
             else:
                 curve = (train_ours(run, demos, s, budget, resume, progress, desc) if name == "ours"
                          else train_sb3(run, demos, s, budget, progress, desc))

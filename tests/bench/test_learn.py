@@ -60,3 +60,5 @@ def test_a_budget_of_seconds_writes_the_report_and_resumes_without_training(tmp_
     again = run_learn_bench(tmp_path, seeds=1, budget=budget, resume=True, progress=False)
     assert again["learners"] == res["learners"]  # the finished runs' curves, not new runs
     assert saved["ratio_sb3_to_ours"] == res["ratio_sb3_to_ours"]
+    with pytest.raises(ValueError, match="trained with"):  # a finished run of another budget is not reused
+        run_learn_bench(tmp_path, seeds=1, budget=budget._replace(minutes=0.03), resume=True, progress=False)
