@@ -119,6 +119,14 @@ def _diagnose_stalls(a):
         print(write_stalls(rep, a.out))
 
 
+def _bench_learn(a):
+    from expertnav.bench.learn import LearnBudget, format_report, run_learn_bench
+
+    budget = LearnBudget(minutes=a.minutes, eval_every=a.eval_every, eval_episodes=a.eval_episodes, demos=a.demos)
+    res = run_learn_bench(a.out, seeds=a.seeds, budget=budget, resume=a.resume, progress=not a.json)
+    print(json.dumps(res) if a.json else format_report(res))
+
+
 def _demos_collect(a):
     from expertnav.method.demos.collect import collect
 
@@ -204,7 +212,7 @@ def _reproduce(a):
     from expertnav.experiments.reproduce import reproduce
 
     reproduce(out=a.out, seeds=a.seeds, budget=a.budget, backend=a.backend, quick=a.quick,
-              ray_address=a.ray_address, ddpg=a.ddpg, peer=a.peer, workers=a.workers)
+              ray_address=a.ray_address, ddpg=a.ddpg, peer=a.peer, workers=a.workers, recipe=a.recipe)
 
 
 def _export(a):
@@ -326,6 +334,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--updates", type=_positive_int, default=400)
     s.add_argument("--no-sb3", action="store_true")
     s.set_defaults(fn=_bench_ceiling)
+    s = b.add_parser("learn", help="success against training minutes: ours (make run's training) and SB3's TD3")
+    s.add_argument("--seeds", type=_positive_int, default=3)
+    s.add_argument("--minutes", type=_positive_float, default=15.0,
+                   help="training clock per run, evaluations excluded (default 15)")
+    s.add_argument("--eval-every", type=_positive_int, default=8000, help="env steps between evaluations")
+    s.add_argument("--eval-episodes", type=_positive_int, default=100, help="fixed pairs per evaluation")
+    s.add_argument("--demos", type=_positive_int, default=160, help="scripted demonstrations for E and the fit")
+    s.add_argument("--out", default="runs/bench_learn")
+    s.add_argument("--resume", action="store_true", help="keep finished runs, continue an interrupted one")
+    s.add_argument("--json", action="store_true", help="print the report as JSON (and no progress bars)")
+    s.set_defaults(fn=_bench_learn)
 
     g = sub.add_parser("diagnose", help="diagnostics of a trained run").add_subparsers(dest="sub", required=True)
     s = g.add_parser("stalls", help="why the policy stands still: stalls in its timeouts, the reward of standing, "
@@ -465,6 +484,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--peer", action="store_true", help="also Stable-Baselines3's TD3 on hc_obs (a benchmark)")
     s.add_argument("--workers", type=_positive_int, default=None,
                    help="runs at once, local processes or Ray tasks (default: one per core)")
+    s.add_argument("--recipe", default="default", choices=["default", "paper"],
+                   help="the training recipe under every method: recipe.yaml (default) or the paper's, paper.yaml")
     s.add_argument("--quick", action="store_true")
     s.set_defaults(fn=_reproduce)
 

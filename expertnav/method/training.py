@@ -32,7 +32,7 @@ def method_plugins(cfg: Config) -> core_train.Plugins:
     """The reward, E (when ``buffer.e_batch > 0``) and the checkpoint metadata of ``cfg``."""
     reward_fn = reward_from_config(cfg.reward)
     E = None
-    if cfg.buffer.e_batch > 0:
+    if cfg.buffer.e_batch > 0 or cfg.buffer.e_batch_start:
         if not cfg.buffer.demos:
             raise ConfigError(f"buffer.e_batch is {cfg.buffer.e_batch} but buffer.demos is not set: give the "
                               "folder of demonstrations that fills E, or set buffer.e_batch: 0 ('w/o buffer'); "
@@ -41,14 +41,17 @@ def method_plugins(cfg: Config) -> core_train.Plugins:
     metadata = {"coefficients": coefficients(cfg)}
     if cfg.reward.name == "expert_nonlinear":
         metadata["nonlinear_model"] = str(cfg.reward.model)
-    return core_train.Plugins(reward_fn=reward_fn, extra=E, extra_batch=cfg.buffer.e_batch, metadata=metadata)
+    return core_train.Plugins(reward_fn=reward_fn, extra=E, extra_batch=cfg.buffer.e_batch,
+                              extra_batch_start=cfg.buffer.e_batch_start, extra_anneal=cfg.buffer.e_anneal_steps,
+                              metadata=metadata)
 
 
 def train(cfg: Config, out: str | Path, resume: bool = False, progress: bool = True,
-          total_steps: Optional[int] = None, max_threads: Optional[int] = None) -> dict:
+          total_steps: Optional[int] = None, max_threads: Optional[int] = None,
+          max_train_s: Optional[float] = None, on_eval=None) -> dict:
     """:func:`expertnav.core.train.train` of a method config with :func:`method_plugins`."""
     return core_train.train(cfg, out, method_plugins, resume=resume, progress=progress, total_steps=total_steps,
-                            max_threads=max_threads)
+                            max_threads=max_threads, max_train_s=max_train_s, on_eval=on_eval)
 
 
 def train_command(config=None, out=None, steps=None, seed=None, resume=False, device=None) -> dict:

@@ -46,14 +46,14 @@ def test_round_trip_and_overrides(tmp_path):
 
 @pytest.mark.parametrize("name", ["ours_w_buffer", "ours_wo_buffer", "hc_wo_obs", "hc_w_obs", "r1", "r2",
                                   "ddpg_ours_w_buffer", "ddpg_r2", "make_run", "ours_nonlinear",
-                                  "ddpg_ours_nonlinear"])
+                                  "ddpg_ours_nonlinear", "paper"])
 def test_shipped_configs_load(name):
     from expertnav.experiments.reproduce import CONFIG_DIR
 
     c = load_config(CONFIG_DIR / f"{name}.yaml")
     assert c.agent.algo == ("ddpg" if name.startswith("ddpg") else "td3")
     assert (c.buffer.e_batch > 0) == ("w_buffer" in name or name in ("make_run", "ours_nonlinear",
-                                                                      "ddpg_ours_nonlinear"))
+                                                                      "ddpg_ours_nonlinear", "paper"))
     assert (c.reward.name == "expert_nonlinear") == ("nonlinear" in name)
 
 
@@ -186,7 +186,7 @@ def test_agent_network_is_paper_or_an_mlp_mapping(tmp_path):
     assert Config().agent.network == "paper"
     default = to_dict(Config())
     assert default["agent"].pop("network") == "paper"  # the one key added to the stored config
-    assert "network" not in str(default)
+    assert not any(k == "network" for section in default.values() for k in section)  # and nowhere else
     p = tmp_path / "mlp.yaml"
     p.write_text("agent: {network: {type: mlp, hidden: [256, 256], layer_norm: true}}\n")
     c = load_config(p)
