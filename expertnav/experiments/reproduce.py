@@ -22,7 +22,7 @@ from typing import Optional
 
 from expertnav.core.agents.threads import cores
 from expertnav.core.config import deep_update, from_dict, to_dict
-from expertnav.method.config import Config
+from expertnav.method.config import Config, load_config
 from expertnav.experiments.paper import DDPG_METHODS, METHODS
 
 CONFIG_DIR = Path(__file__).parents[1] / "configs"
