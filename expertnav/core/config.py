@@ -212,9 +212,14 @@ class EnvConfig:
 
     world: str = "training_arena"
     """World name (a YAML file under expertnav/core/worlds/), a path to a world file or map_server
-    map, or 'generated' (a new generated floor at every env reset)."""
+    map, or 'generated' (a new generated floor at every env reset). With ``worlds``, the world of
+    the trainer's periodic evaluation (its fixed pairs), which must be one of them."""
     num_envs: int = 4
     """Environments stepped together in one batch."""
+    worlds: Optional[dict[str, int]] = None
+    """A mix of worlds: world -> how many of the ``num_envs`` envs step there, e.g.
+    ``{training_arena: 8, generated: 8}`` (envs 0-7 in the arena, 8-15 on a new generated floor per
+    reset; expertnav.core.env.mixed). The counts sum to ``num_envs``; None: every env in ``world``."""
     goal_distance: Optional[tuple[float, float]] = None
     """Start-goal distance range, m; None takes the world's own spawn.goal_distance."""
     sim: SimConfig = dataclasses.field(default_factory=SimConfig)
@@ -222,6 +227,18 @@ class EnvConfig:
 
     def validate(self) -> None:
         _require(self.num_envs >= 1, "num_envs", ">= 1", self.num_envs)
+        if self.worlds is not None:
+            if not self.worlds:
+                raise ValueError("worlds must name at least one world with its env count, or be left out")
+            for name, n in self.worlds.items():
+                _require(n >= 1, f"worlds.{name}", "an env count >= 1", n)
+            total = sum(self.worlds.values())
+            if total != self.num_envs:
+                raise ValueError(f"worlds: the env counts {dict(self.worlds)} sum to {total}, not num_envs "
+                                 f"{self.num_envs}")
+            if self.world not in self.worlds:
+                raise ValueError(f"world {self.world!r} (the world of the periodic evaluation) must be one of "
+                                 f"worlds {list(self.worlds)}")
         if self.goal_distance is not None:
             lo, hi = self.goal_distance
             _require(0 <= lo <= hi < math.inf and hi > 0, "goal_distance",

@@ -44,7 +44,8 @@ from expertnav.core.agents import make_agent
 from expertnav.core.checkpoint import atomic_torch_save, save_policy_checkpoint, torch_load
 from expertnav.core.config import AgentConfig, ConfigError, to_dict
 from expertnav.core.controllers import go_to_goal
-from expertnav.core.env import NavVectorEnv, sparse_reward
+from expertnav.core.env import sparse_reward
+from expertnav.core.env.mixed import make_vector_env
 from expertnav.core.env.nav_env import RewardFn
 from expertnav.core.env.vector import real_next_obs
 from expertnav.core.nstep import NStepAccumulator
@@ -96,9 +97,9 @@ class Trainer:
         torch.manual_seed(tc.seed)
         self.plugins = plugins(cfg) if callable(plugins) else (plugins or Plugins())
         self.reward_fn = self.plugins.reward_fn
-        self.env = NavVectorEnv(cfg.env.num_envs, cfg.env.world, reward_fn=self.reward_fn, sim_config=cfg.env.sim,
-                                goal_distance=cfg.env.goal_distance)
-        self.final_goal_distance = tuple(self.env.sim.goal_distance)
+        # one NavVectorEnv, or with env.worlds a MixedVectorEnv of one per world (the same interface)
+        self.env = make_vector_env(cfg.env, reward_fn=self.reward_fn)
+        self.final_goal_distance = tuple(self.env.goal_distance)
         self.agent = make_agent(capped_threads(cfg.agent, max_threads), seed=tc.seed)
         self.H = ReplayBuffer(cfg.buffer.capacity)
         self.nstep = NStepAccumulator(cfg.env.num_envs, cfg.buffer.n_step, cfg.agent.discount)
@@ -184,6 +185,8 @@ class Trainer:
             self._line_t = (time.time(), self.step, self.agent.updates)
 
     def _rollout(self, policy, seed: int) -> dict:
+        """``policy`` on ``eval_episodes`` fixed pairs of ``env.world`` (with ``env.worlds``, the mix's
+        world named there: the periodic evaluation runs in one world, not the mix)."""
         tc = self.cfg.train
         res = rollout_pairs(policy, self.cfg.env.world, episodes=tc.eval_episodes, seed=seed,
                             goal_distance=self.final_goal_distance, sim_config=self.cfg.env.sim)
@@ -317,7 +320,7 @@ class Trainer:
         u0, t_bar = self.agent.updates, time.time()
         try:
             while self.step < total:
-                self.env.sim.goal_distance = self.goal_distance()
+                self.env.goal_distance = self.goal_distance()
                 a = self._act(self.obs)
                 next_obs, r, term, trunc, info = self.env.step(a)
                 real_next = real_next_obs(next_obs, info)  # the finished envs' final observations

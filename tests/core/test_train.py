@@ -66,3 +66,37 @@ def test_plugins_may_be_a_function_of_the_config(tmp_path):
 
     train(_cfg(seed=3, steps=120), tmp_path / "run", make, progress=False)
     assert seen == [3]  # called once, with the run's config
+
+
+def _mix_cfg(tmp_path, **train_kw):
+    """Two envs: one in the arena, one on a new small generated floor per reset."""
+    floors = tmp_path / "floors.yaml"
+    floors.write_text("name: small_floors\ngenerated: {per_reset: true, size: [10, 10]}\n")
+    t = {"steps": 160, "warmup_steps": 40, "log_every": 40, "checkpoint_every": 80, "eval_episodes": 2,
+         "select_best": False, "curriculum_steps": 120, "updates_per_step": 0.25}
+    t.update(train_kw)
+    return load_config(None, {"env": {"num_envs": 2, "worlds": {"training_arena": 1, str(floors): 1},
+                                      "sim": {"max_steps": 40}},
+                              "buffer": {"capacity": 2000, "h_batch": 6}, "train": t})
+
+
+def test_trains_on_a_mix_of_worlds_and_resumes_exactly(tmp_path):
+    import torch
+
+    cfg = _mix_cfg(tmp_path)
+    full = Trainer(cfg, tmp_path / "full", progress=False)
+    summary = full.run()
+    assert summary["step"] == 160 and summary["updates"] > 0
+    assert full.episodes > 0 and (full.env.parts[1].sim.floors.seed >= 0).all()
+    part = Trainer(cfg, tmp_path / "part", progress=False)
+    part.run(total_steps=80)  # stands in for a run killed after its checkpoint at step 80
+    # midway through the curriculum both worlds draw their goals from its narrower range
+    arena, floors = (tuple(p.goal_distance) for p in part.env.parts)
+    assert arena == floors and arena[1] < part.final_goal_distance[1]
+    resumed = Trainer(cfg, tmp_path / "part", progress=False)
+    assert resumed.load() and resumed.step == 80
+    resumed.run()
+    flat = lambda m: torch.cat([p.detach().flatten() for p in m.parameters()])  # noqa: E731
+    assert torch.equal(flat(resumed.agent.actor), flat(full.agent.actor))
+    assert np.array_equal(resumed.obs, full.obs)
+    assert np.array_equal(resumed.env.parts[1].sim.floors.seed, full.env.parts[1].sim.floors.seed)

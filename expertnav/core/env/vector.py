@@ -152,6 +152,15 @@ class NavVectorEnv(VectorEnv):
             spec = dataclasses.replace(spec, max_episode_steps=self.sim.cfg.max_steps)
         self._spec = spec
 
+    @property
+    def goal_distance(self) -> tuple[float, float]:
+        """The start-goal range (m) of the next resets: the simulator's (the curriculum sets it)."""
+        return tuple(self.sim.goal_distance)
+
+    @goal_distance.setter
+    def goal_distance(self, rng: tuple[float, float]) -> None:
+        self.sim.goal_distance = rng
+
     def _seeds(self, seed) -> list[Optional[int]]:
         """One seed (or None) per env: None -> all None; s -> s, s + 1, ...; else a sequence of N."""
         n = self.num_envs
