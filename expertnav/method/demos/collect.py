@@ -6,8 +6,11 @@ which fixes the movers' layout, the start pose, the goal (drawn at the world's
 is seeded from the same number. So a folder is deterministic for a seed, and each file's header
 seed reproduces its episode (``BatchSim.reset(seeds=[world_seed])``). Only trajectories that
 reach the goal are written (``demo_0000.json``, ...); collisions and timeouts are dropped and
-counted. A folder that already holds ``*.json`` files is refused unless ``overwrite``, and then
-only an earlier scripted collection's ``demo_0000.json`` .. ``demo_{n-1}`` may be replaced (each
+counted. With ``world='generated'`` (or a world file with ``generated: {per_reset: true}``) every
+attempt is on a new generated floor, drawn from the reset's seed (floor seeds below
+``EVAL_FLOOR_SEED0``: never one of the buildings suite's), the expert plans on that floor, and
+each file's ``meta.floor_seed`` names it. A folder that already holds ``*.json`` files is refused
+unless ``overwrite``, and then only an earlier scripted collection's ``demo_0000.json`` .. ``demo_{n-1}`` may be replaced (each
 file's ``source`` is read): collect never destroys a teleop demo nor mixes two sets, not even when
 it is cut short (the earlier set's files it had not yet replaced are then removed).
 """
@@ -151,6 +154,7 @@ def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, 
             else:
                 rec.begin(ws_seed)
             noise_seed = int(np.random.SeedSequence([ws_seed, 1]).generate_state(1)[0])
+            drv.world = sim.floor(0) or w  # 'generated': plan on the floor this reset drew
             if not drv.reset(rec.start, rec.goal, sim.layout(0), seed=noise_seed):
                 reasons["no_path"] += 1
                 continue
@@ -159,7 +163,10 @@ def collect(expert: str = "scripted", world: str = "expert_hall", n: int = 160, 
             if rec.outcome != "goal":
                 reasons[rec.outcome] += 1
                 continue
-            demo = rec.demo(meta={"expert": "scripted", "params": vars(drv.p).copy()})
+            meta = {"expert": "scripted", "params": vars(drv.p).copy()}
+            if sim.floor(0) is not None:
+                meta["floor_seed"] = int(sim.floors.seed[0])  # generate_building(floor_seed) is its floor
+            demo = rec.demo(meta=meta)
             a = rec.arrays()
             vs.append(a["v"])
             ws.append(np.abs(a["w"]))

@@ -99,3 +99,26 @@ def test_overwrite_that_runs_out_of_attempts_leaves_no_mix(tmp_path):
     assert seeds and set(seeds.values()) == {1}
     collect(n=6, seed=1, out=tmp_path, progress=False, verbose=False, overwrite=True)  # a rerun completes the set
     assert set(_seeds(tmp_path).values()) == {1} and len(_seeds(tmp_path)) == 6
+
+
+def test_collects_on_a_new_generated_floor_per_demo(tmp_path):
+    """--world generated: each attempt draws a floor below the suite's seeds and the expert plans on it."""
+    import numpy as np
+
+    from expertnav.core.buildings import EVAL_FLOOR_SEED0
+    from expertnav.core.sim import BatchSim
+
+    stats = collect(world="generated", n=3, seed=0, out=tmp_path, progress=False, verbose=False)
+    assert stats["files"] == 3
+    # planned on the floor, the expert reaches goals far more often than it collides (planning on
+    # the floorless world 'generated' itself, it collided in most attempts)
+    assert stats["drop_reasons"]["collision"] < stats["files"]
+    demos = [json.loads(p.read_text()) for p in sorted(tmp_path.glob("demo_*.json"))]
+    floors = [d["meta"]["floor_seed"] for d in demos]
+    assert len(set(floors)) == 3 and all(0 <= s < EVAL_FLOOR_SEED0 for s in floors)
+    sim = BatchSim("generated", 1)
+    for d, s in zip(demos, floors):  # a header's seed draws its floor and start again
+        assert d["world"] == "generated"
+        sim.reset(seeds=[d["world_seed"]])
+        assert sim.floors.seed[0] == s
+        assert np.allclose(sim.pose[0, :2], d["samples"][0]["pose"][:2])
