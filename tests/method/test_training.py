@@ -310,3 +310,24 @@ def test_a_run_stored_before_agent_network_resumes(tmp_path):
     atomic_torch_save(st, out / "checkpoints" / "state.pt")
     assert train_command(out=str(out), resume=True)["step"] == 400  # the run's own config.yaml
     assert _metrics(out) == _metrics(tmp_path / "full")
+
+
+def test_the_buildings_config_trains(tmp_path):
+    """expertnav/configs/buildings.yaml as shipped, its demos and budget made tiny: both worlds step,
+    E comes from demonstrations on generated floors."""
+    from expertnav.experiments.reproduce import CONFIG_DIR
+    from expertnav.method.demos.collect import collect
+
+    demos = tmp_path / "demos_buildings"
+    collect(world="generated", n=2, seed=0, out=demos, progress=False, verbose=False)
+    cfg = load_config(CONFIG_DIR / "buildings.yaml", {
+        "reward": {"coefficients": None}, "buffer": {"demos": str(demos)},
+        "train": {"steps": 160, "warmup_steps": 48, "log_every": 80, "checkpoint_every": 0,
+                  "eval_episodes": 2, "select_best": False}})
+    assert cfg.env.worlds == {"training_arena": 8, "generated": 8} and cfg.buffer.e_batch == 2
+    t = _trainer(cfg, tmp_path / "run", progress=False)
+    summary = t.run()
+    assert summary["step"] == 160 and summary["updates"] > 0
+    assert len(t.plugins.extra) > 0
+    arena, floors = t.env.parts
+    assert arena.num_envs == floors.num_envs == 8 and (floors.sim.floors.seed >= 0).all()
