@@ -115,10 +115,11 @@ def _env_cfg(env):
 
 
 def test_config_of_a_mix_is_checked():
-    for env, match in [({"num_envs": 4, "worlds": {"training_arena": 2, "generated": 1}}, "sum to 3, not num_envs 4"),
-                       ({"num_envs": 2, "worlds": {"training_arena": 2, "generated": 0}}, "worlds.generated"),
-                       ({"num_envs": 2, "world": "expert_hall", "worlds": {"training_arena": 2}}, "periodic evaluation"),
-                       ({"num_envs": 2, "worlds": {}}, "at least one world")]:
+    bad = [({"num_envs": 4, "worlds": {"training_arena": 2, "generated": 1}}, "sum to 3, not num_envs 4"),
+           ({"num_envs": 2, "worlds": {"training_arena": 2, "generated": 0}}, "worlds.generated"),
+           ({"num_envs": 2, "world": "expert_hall", "worlds": {"training_arena": 2}}, "periodic evaluation"),
+           ({"num_envs": 2, "worlds": {}}, "at least one world")]
+    for env, match in bad:
         with pytest.raises(ConfigError, match=match):
             _env_cfg(env)
     with pytest.raises(ConfigError, match="env.worlds.no_such_world"):
