@@ -88,3 +88,26 @@ def test_a_shipped_policy_must_say_where_it_came_from(shipped, capsys):
         policies.pretrained_path()
     with pytest.raises(ValueError, match="no sidecar beside"):
         add_provenance(shipped, "0123abc", {"success": 1.0})
+
+
+def test_the_shipped_policy_is_the_default_config_trained_with_its_provenance():
+    """The file in the package: the default config's actor, its sidecar naming the commit and the measured
+    success, and the robot runtime runs it (bounded actions for a batch of observations)."""
+    pytest.importorskip("onnxruntime")
+    import numpy as np
+
+    from expertnav.deploy.runtime import Policy
+
+    path = policies.pretrained_path()
+    meta = json.loads(sidecar_path(path).read_text())
+    prov = meta["provenance"]
+    assert prov["commit"] and 0.0 <= prov["success"]["success"] <= 1.0 and prov["success"]["episodes"] >= 100
+    assert meta["config"]["train"]["steps"] == 800_000 and meta["config"]["reward"]["name"] == "expert"
+    assert 1_000_000 < path.stat().st_size < 4_000_000  # the paper's 800/600 actor, about 2 MB
+    pol = Policy(path)
+    rng = np.random.default_rng(0)
+    obs = np.concatenate([rng.uniform(0.3, 10.0, (8, 20)), rng.uniform(0.2, 6.0, (8, 1)),
+                          rng.uniform(-3.1, 3.1, (8, 1)), rng.uniform(0.0, 1.0, (8, 1)), rng.uniform(-1, 1, (8, 1))],
+                         axis=1).astype(np.float32)
+    a = pol.action(obs)
+    assert a.shape == (8, 2) and np.all(np.abs(a) <= 1.0) and np.isfinite(a).all()
