@@ -29,6 +29,11 @@ class RewardConfig:
     """r_g of eq 18."""
     r_collision: float = -100.0
     """r_c of eq 18."""
+    shift: float = 0.0
+    """Not in the paper: added to every non-terminal immediate reward (before eq 18's r_g and r_c).
+    -1 makes the expert-feature reward of eqs 10-14 never positive (0 only for the expert's own
+    command), so standing still costs about -1 a step instead of paying about +0.05
+    (docs/results.md, "Why the policy stands still"). 0: the paper's reward."""
 
     def validate(self) -> None:
         if self.name not in REGISTRY:

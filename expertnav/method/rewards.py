@@ -130,11 +130,13 @@ def r2_reward(**_) -> Immediate:
 
 
 def make_reward(name: str, coefficients: Optional[Mapping[str, float]] = None, r_goal: float = R_GOAL,
-                r_collision: float = R_COLLISION, model=None):
+                r_collision: float = R_COLLISION, model=None, shift: float = 0.0):
     """The full eq 18 reward ``(obs, vw, next_obs, goal, collision) -> (B,)`` for ``name``.
 
     ``coefficients`` (o_v, o_w, phi_v, phi_w) are used by 'expert'; default: Table 3. ``model`` (with
-    ``expected(l_min, theta) -> Expected``) is used by 'expert_nonlinear', which needs one.
+    ``expected(l_min, theta) -> Expected``) is used by 'expert_nonlinear', which needs one. ``shift``
+    is added to the immediate reward of every step that is neither goal nor collision (not in the
+    paper; RewardConfig.shift).
     """
     if name not in REGISTRY:
         raise ValueError(f"unknown reward {name!r}; expected one of {sorted(REGISTRY)}")
@@ -148,6 +150,8 @@ def make_reward(name: str, coefficients: Optional[Mapping[str, float]] = None, r
     def reward(obs, vw, next_obs, goal, collision):
         vw = np.asarray(vw, dtype=np.float64)
         r_t = immediate(obs, vw, next_obs)
+        if shift:
+            r_t = r_t + shift
         return np.where(goal, r_goal, np.where(collision, r_collision, r_t))  # eq 18
 
     reward.name = name  # type: ignore[attr-defined]
@@ -168,4 +172,4 @@ def reward_from_config(cfg) -> Callable:
             raise ValueError("reward.model: reward 'expert_nonlinear' needs the model file of "
                              "`expertnav fit DIR --model nonlinear`")
         model = load_model(cfg.model)
-    return make_reward(cfg.name, coeffs, cfg.r_goal, cfg.r_collision, model=model)
+    return make_reward(cfg.name, coeffs, cfg.r_goal, cfg.r_collision, model=model, shift=cfg.shift)

@@ -54,6 +54,36 @@ def test_terminal_rewards_eq18():
         assert abs(x[2]) < 100.0 and abs(x[5]) < 100.0
 
 
+def test_shift_moves_only_the_immediate_reward():
+    rng = np.random.default_rng(2)
+    obs, vw, nxt = _batch(5000, rng)
+    goal = np.zeros(len(obs), bool)
+    coll = np.zeros(len(obs), bool)
+    goal[:3], coll[3:6] = True, True
+    base = make_reward("expert", PAPER_COEFFICIENTS)(obs, vw, nxt, goal, coll)
+    shifted = make_reward("expert", PAPER_COEFFICIENTS, shift=-1.0)(obs, vw, nxt, goal, coll)
+    np.testing.assert_array_equal(shifted[:6], base[:6])  # eq 18's r_g and r_c stay as they are
+    np.testing.assert_allclose(shifted[6:], base[6:] - 1.0)
+    assert shifted[6:].max() <= 0.0  # never positive: no state pays for being in it
+    # standing still near a wall, where the expert drives on, now costs about a step of -1
+    o = np.zeros((1, 24), np.float32)
+    o[0, :20], o[0, 20], o[0, 21] = 0.7, 2.5, 0.3
+    stand = make_reward("expert", PAPER_COEFFICIENTS, shift=-1.0)(o, np.zeros((1, 2)), o, goal[6:7], coll[6:7])
+    assert -1.4 < stand[0] < -0.8
+
+
+def test_shift_comes_from_the_config():
+    from expertnav.method.config import RewardConfig
+    from expertnav.method.rewards import reward_from_config
+
+    rng = np.random.default_rng(3)
+    obs, vw, nxt = _batch(50, rng)
+    no = np.zeros(len(obs), bool)
+    a = reward_from_config(RewardConfig(name="hc"))(obs, vw, nxt, no, no)
+    b = reward_from_config(RewardConfig(name="hc", shift=-0.5))(obs, vw, nxt, no, no)
+    np.testing.assert_allclose(b, a - 0.5)
+
+
 def test_baselines_formulas():
     obs = np.zeros((3, 24), np.float32)
     obs[:, :20] = np.array([[0.5], [2.0], [0.9]])
