@@ -270,8 +270,16 @@ def _policy_args(s) -> None:
     s.add_argument("--world", default="expert_hall", help="a bundled name or a world file")
 
 
-def _route_options(s, prefix: str) -> None:
-    """The ROS nodes' options for paths and map planning (``prefix``: ROS 1's private ``~``)."""
+def _node_options(s, prefix: str) -> None:
+    """The options the ROS 1 and ROS 2 nodes share (``prefix``: ROS 1's private ``~``)."""
+    s.add_argument("--policy", required=True, metavar="FILE|pretrained",
+                   help="an .onnx file, 'pretrained' (shipped with expertnav), a .pt checkpoint or a run folder")
+    s.add_argument("--scan-yaw-offset", type=float, default=None, metavar="RAD",
+                   help="the lidar's heading in the robot frame (pi: facing backwards); "
+                        f"default: the {prefix}scan_yaw_offset parameter, else 0")
+    s.add_argument("--over-range-free", action="store_true", default=None,
+                   help="finite ranges above range_max mean no return (10 m), not invalid; "
+                        f"default: the {prefix}over_range_is_free parameter, else false")
     s.add_argument("--lookahead", type=float, default=None, metavar="M",
                    help=f"m along a path to the waypoint handed to the policy; default: the {prefix}lookahead "
                         "parameter, else 1.0")
@@ -496,17 +504,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("ros", help="ROS bridge").add_subparsers(dest="sub", required=True)
     s = r.add_parser("run", help="ROS 1 node: /scan, /odom, /move_base_simple/goal or /plan -> /cmd_vel")
-    s.add_argument("--policy", required=True, metavar="FILE|pretrained",
-                   help="an .onnx file, 'pretrained' (shipped with expertnav), a .pt checkpoint or a run folder")
     s.add_argument("--rate", type=float, default=10.0)
     s.add_argument("--stale", type=float, default=0.5, help="inputs older than this stop the robot, s")
-    s.add_argument("--scan-yaw-offset", type=float, default=None, metavar="RAD",
-                   help="the lidar's heading in the robot frame (pi: facing backwards); "
-                        "default: the ~scan_yaw_offset parameter, else 0")
-    s.add_argument("--over-range-free", action="store_true", default=None,
-                   help="finite ranges above range_max mean no return (10 m), not invalid; "
-                        "default: the ~over_range_is_free parameter, else false")
-    _route_options(s, "~")
+    _node_options(s, "~")
     s.set_defaults(fn=_ros_run)
 
     r = sub.add_parser("ros2", help="ROS 2 bridge (the ros2 extra)").add_subparsers(dest="sub", required=True)
@@ -514,21 +514,13 @@ def build_parser() -> argparse.ArgumentParser:
                      epilog="ROS 2 arguments go last: --ros-args -r scan:=/front/scan -p cmd_vel_stamped:=true "
                             "(parameters: rate, stale, scan_yaw_offset, over_range_is_free, cmd_vel_stamped, "
                             "base_frame, lookahead, plan_on_map, map_to_odom; docs/robot.md)")
-    s.add_argument("--policy", required=True, metavar="FILE|pretrained",
-                   help="an .onnx file, 'pretrained' (shipped with expertnav), a .pt checkpoint or a run folder")
     s.add_argument("--rate", type=float, default=None, metavar="HZ", help="default: the rate parameter, else 10")
     s.add_argument("--stale", type=float, default=None, metavar="S",
                    help="inputs older than this stop the robot, s; default: the stale parameter, else 0.5")
-    s.add_argument("--scan-yaw-offset", type=float, default=None, metavar="RAD",
-                   help="the lidar's heading in the robot frame (pi: facing backwards); "
-                        "default: the scan_yaw_offset parameter, else 0")
-    s.add_argument("--over-range-free", action="store_true", default=None,
-                   help="finite ranges above range_max mean no return (10 m), not invalid; "
-                        "default: the over_range_is_free parameter, else false")
+    _node_options(s, "")
     s.add_argument("--cmd-vel-stamped", action="store_true", default=None,
                    help="publish geometry_msgs/TwistStamped (Nav2's default since Jazzy) instead of Twist; "
                         "default: the cmd_vel_stamped parameter, else false")
-    _route_options(s, "")
     s.set_defaults(fn=_ros2_run)
     return p
 
