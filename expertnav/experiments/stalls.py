@@ -120,6 +120,24 @@ def load_run_agent(run_dir: str | Path):
     return cfg, agent, int(st["step"])
 
 
+def run_reward(cfg, run: Path):
+    """The run's eq 18 reward; the expert reward reads the coefficients stored in the run's policy
+    checkpoint when the config's coefficients file is not there (a relative path from another
+    folder, a copied run)."""
+    from expertnav.method.rewards import make_reward, reward_from_config
+
+    r = cfg.reward
+    if r.name != "expert" or not r.coefficients or Path(r.coefficients).is_file():
+        return reward_from_config(r)
+    from expertnav.core.checkpoint import load_checkpoint
+
+    stored = (load_checkpoint(run / "checkpoints" / "latest.pt").get("method") or {}).get("coefficients")
+    if not stored:
+        raise FileNotFoundError(f"{run}: reward.coefficients {r.coefficients} does not exist and the run's "
+                                "checkpoints/latest.pt stores no coefficients")
+    return make_reward(r.name, stored, r.r_goal, r.r_collision, shift=r.shift)
+
+
 def _summary(x: np.ndarray) -> Optional[dict]:
     if x.size == 0:
         return None
@@ -158,10 +176,9 @@ def diagnose_stalls(run_dir: str | Path, world: Optional[str] = None, episodes: 
     moving states (``max_states`` of each at most, drawn with ``seed``)."""
     from expertnav.core.worlds import load_world, scenario_names
     from expertnav.experiments.evaluate.common import END_NAMES
-    from expertnav.method.rewards import reward_from_config
 
     cfg, agent, step = load_run_agent(run_dir)
-    reward_fn = reward_from_config(cfg.reward)
+    reward_fn = run_reward(cfg, Path(run_dir))
     sim_config = cfg.env.sim
     runs = [drive(agent.act, world or cfg.env.world, episodes=episodes, sim_config=sim_config)]
     if scenarios:

@@ -69,3 +69,25 @@ def test_diagnosis_of_a_run_accounts_for_every_episode(run):
 def test_a_run_without_resume_state_is_a_clear_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="state.pt"):
         diagnose_stalls(tmp_path, episodes=1)
+
+
+def test_a_moved_run_falls_back_to_the_coefficients_its_checkpoint_stores(tmp_path):
+    from expertnav.core.checkpoint import save_policy_checkpoint
+    from expertnav.experiments.stalls import run_reward
+
+    cfg = Config()
+    cfg.reward.coefficients = str(tmp_path / "elsewhere" / "coefficients.yaml")  # not there any more
+    stored = {"o_v": 0.3, "o_w": 0.2, "phi_v": 0.1, "phi_w": 0.9}
+    agent = make_agent(cfg.agent, seed=0)
+    (tmp_path / "checkpoints").mkdir()
+    save_policy_checkpoint(tmp_path / "checkpoints" / "latest.pt", agent.actor, to_dict(cfg), {"coefficients": stored})
+    rng = np.random.default_rng(1)
+    obs = np.concatenate([rng.uniform(0.3, 5.0, (32, 20)), rng.uniform(0.5, 6.0, (32, 1)),
+                          rng.uniform(-3.0, 3.0, (32, 1)), rng.uniform(-1.0, 1.0, (32, 2))], axis=1)
+    vw, no = rng.uniform(-1, 1, (32, 2)), np.zeros(32, bool)
+    got = run_reward(cfg, tmp_path)(obs, vw, obs, no, no)
+    np.testing.assert_allclose(got, make_reward("expert", stored)(obs, vw, obs, no, no))
+    assert not np.allclose(got, make_reward("expert")(obs, vw, obs, no, no))  # not Table 3's
+    save_policy_checkpoint(tmp_path / "checkpoints" / "latest.pt", agent.actor, to_dict(cfg), {"coefficients": None})
+    with pytest.raises(FileNotFoundError, match="stores no coefficients"):
+        run_reward(cfg, tmp_path)
