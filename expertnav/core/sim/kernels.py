@@ -890,42 +890,49 @@ def _place_movers(j, env, u, n_u, world, ends, obstacles, maps, mover_pose, pari
 
 
 @njit
+def _world_free(x, y, env, n_check, world, maps, mover_pose, segments, parity):
+    """:func:`_free_ok` of (x, y) in env ``env`` against the world's regions' clearance, its static
+    obstacles, its grid and its first ``n_check`` movers."""
+    return _free_ok(x, y, world.clearance, env, n_check, world.static, world.grid, maps, world.movers, mover_pose,
+                    segments, parity)
+
+
+@njit
+def _put_start(j, x, y, u, p, n_u, out):
+    """out.start[j] = (x, y, a uniform yaw from u[p]): the status (NEED_MORE when u has run out)."""
+    if p + 1 > n_u:
+        return NEED_MORE
+    out.start[j, 0] = x
+    out.start[j, 1] = y
+    out.start[j, 2] = -PI + TWO_PI * u[p]
+    return OK
+
+
+@njit
 def _sample_pair(j, env, u, p, n_u, n_check, world, ends, maps, mover_pose, segments, out, parity):
     """A start pose and a goal d_min-d_max m from it, from ``u[p:]``, into out.start[j],
     out.goal[j]: the status."""
-    regions = world.regions
-    cdf = world.cdf
-    clear = world.clearance
-    static = world.static
-    grid = world.grid
-    movers = world.movers
-    d_min = ends.d_min
-    d_max = ends.d_max
     for _ in range(SG_ROUNDS):
         found = False
         for _ in range(START_TRIES):
-            sx, sy, p = _region_point(u, p, n_u, regions, cdf)
+            sx, sy, p = _region_point(u, p, n_u, world.regions, world.cdf)
             if p < 0:
                 return NEED_MORE
-            if _free_ok(sx, sy, clear, env, n_check, static, grid, maps, movers, mover_pose, segments, parity):
+            if _world_free(sx, sy, env, n_check, world, maps, mover_pose, segments, parity):
                 found = True
                 break
         if not found:
             return START_GOAL_FAILED
         for _ in range(GOAL_TRIES):
-            ok, gx, gy, p = _point_around(sx, sy, u, p, n_u, regions, d_min, d_max)
+            ok, gx, gy, p = _point_around(sx, sy, u, p, n_u, world.regions, ends.d_min, ends.d_max)
             if p < 0:
                 return NEED_MORE
-            if ok and _free_ok(gx, gy, clear, env, n_check, static, grid, maps, movers, mover_pose, segments,
-                               parity):
-                if p + 1 > n_u:
-                    return NEED_MORE
-                out.start[j, 0] = sx
-                out.start[j, 1] = sy
-                out.start[j, 2] = -PI + TWO_PI * u[p]
-                out.goal[j, 0] = gx
-                out.goal[j, 1] = gy
-                return OK
+            if ok and _world_free(gx, gy, env, n_check, world, maps, mover_pose, segments, parity):
+                status = _put_start(j, sx, sy, u, p, n_u, out)
+                if status == OK:
+                    out.goal[j, 0] = gx
+                    out.goal[j, 1] = gy
+                return status
     return START_GOAL_FAILED
 
 
@@ -935,28 +942,16 @@ def _sample_free_end(j, env, u, p, n_u, n_check, start_free, ax, ay, world, ends
     """The free end for the fixed one at (ax, ay), from ``u[p:]``: a point d_min-d_max m from it
     (uniform distance and bearing) in the regions with clearance; a start (``start_free``, into
     out.start[j], with a uniform yaw) or a goal (into out.goal[j]). Returns the status."""
-    regions = world.regions
-    clear = world.clearance
-    static = world.static
-    grid = world.grid
-    movers = world.movers
-    d_min = ends.d_min
-    d_max = ends.d_max
     for _ in range(SG_ROUNDS * GOAL_TRIES):
-        ok, qx, qy, p = _point_around(ax, ay, u, p, n_u, regions, d_min, d_max)
+        ok, qx, qy, p = _point_around(ax, ay, u, p, n_u, world.regions, ends.d_min, ends.d_max)
         if p < 0:
             return NEED_MORE
-        if not (ok and _free_ok(qx, qy, clear, env, n_check, static, grid, maps, movers, mover_pose, segments, parity)):
+        if not (ok and _world_free(qx, qy, env, n_check, world, maps, mover_pose, segments, parity)):
             continue
         if start_free:
-            if p + 1 > n_u:
-                return NEED_MORE
-            out.start[j, 0] = qx
-            out.start[j, 1] = qy
-            out.start[j, 2] = -PI + TWO_PI * u[p]
-        else:
-            out.goal[j, 0] = qx
-            out.goal[j, 1] = qy
+            return _put_start(j, qx, qy, u, p, n_u, out)
+        out.goal[j, 0] = qx
+        out.goal[j, 1] = qy
         return OK
     return START_GOAL_FAILED
 
