@@ -18,23 +18,16 @@ from __future__ import annotations
 
 import argparse
 import collections
-import datetime
 import json
-import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
-
-def _stats(xs: list[float]) -> dict:
-    import numpy as np
-
-    a = np.asarray(xs, dtype=np.float64)
-    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)), "max": float(a.max())}
+from _record import machine, stats, write  # noqa: E402
 
 
 def figure(out: Path, seeds=(0, 1, 2, 3), size: float = 30.0) -> Path:
@@ -132,28 +125,23 @@ def main(argv: list[str] | None = None) -> int:
 
     res = {
         "floors": a.floors,
-        "generate_ms": {k: 1000 * v for k, v in _stats(gen_s).items()},
-        "generate_cpu_ms": {k: 1000 * v for k, v in _stats(gen_cpu).items()},
-        "obstacles_per_floor": _stats(obstacles),
+        "generate_ms": {k: 1000 * v for k, v in stats(gen_s).items()},
+        "generate_cpu_ms": {k: 1000 * v for k, v in stats(gen_cpu).items()},
+        "obstacles_per_floor": stats(obstacles),
         "repaired_floors": repaired,
         "floors_not_one_piece": pieces,
         "tasks": n_tasks,
         "categories": {c: cats[c] for c in CATEGORIES},
         "tags": {c: tags[c] for c in CATEGORIES},
-        "path_length_m": _stats(lengths),
-        "path_over_straight": _stats(detours),
+        "path_length_m": stats(lengths),
+        "path_over_straight": stats(detours),
         "unplannable_pairs": unplannable,
-        "sampler_setup_cpu_ms": {k: 1000 * v for k, v in _stats(init_s).items()},
-        "task_cpu_ms": {k: 1000 * v for k, v in _stats(task_s).items()},
+        "sampler_setup_cpu_ms": {k: 1000 * v for k, v in stats(init_s).items()},
+        "task_cpu_ms": {k: 1000 * v for k, v in stats(task_s).items()},
     }
     print(json.dumps(res))
-    record = {**res, "meta": {
-        "size_m": [a.size, a.size], "task_floors": a.task_floors, "tasks_per_floor": a.tasks_per_floor,
-        "date": datetime.date.today().isoformat(), "cpu": platform.processor() or platform.machine(),
-        "cpus": os.cpu_count(), "load_average": os.getloadavg(), "python": platform.python_version()}}
-    out = Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(record, indent=2) + "\n")
+    write({**res, "meta": {"size_m": [a.size, a.size], "task_floors": a.task_floors,
+                           "tasks_per_floor": a.tasks_per_floor, **machine()}}, a.out)
     if a.png:
         print(figure(Path(a.png), size=a.size), file=sys.stderr)
     return 0 if not pieces else 1

@@ -14,23 +14,16 @@ simulator), samples a planner-joined task and writes the grid into the env's slo
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
-import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
-
-def _stats(xs) -> dict:
-    import numpy as np
-
-    a = np.asarray(xs, dtype=np.float64)
-    return {"median": float(np.median(a)), "p95": float(np.percentile(a, 95)), "max": float(a.max())}
+from _record import machine, stats, write  # noqa: E402
 
 
 def measure(size: float, envs: int, resets: int) -> dict:
@@ -58,7 +51,7 @@ def measure(size: float, envs: int, resets: int) -> dict:
     step = (time.process_time() - t0) / n
     rows, cols = sim.grids.maps.clearance.shape[1:]
     return {"size_m": size, "grid_cells": [int(rows), int(cols)], "envs": envs, "resets": resets,
-            "reset_cpu_s": _stats(cpu), "reset_wall_s": _stats(wall), "step_cpu_s_all_envs": step,
+            "reset_cpu_s": stats(cpu), "reset_wall_s": stats(wall), "step_cpu_s_all_envs": step,
             "stack_mb": (sim.grids.maps.blocked.nbytes + sim.grids.maps.clearance.nbytes) / 1e6}
 
 
@@ -70,16 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "floors.json"))
     a = p.parse_args(argv)
     rows = [measure(s, a.envs, a.resets) for s in (a.size or [30.0, 20.0])]
-    record = {"floors": rows, "meta": {
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "processor": platform.processor() or None, "cpu_count": os.cpu_count(), "platform": platform.platform()}}
     print(json.dumps(rows))
-    out = Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(out.suffix + ".tmp")
-    tmp.write_text(json.dumps(record, indent=2) + "\n")
-    tmp.replace(out)
-    print(f"wrote {out}", file=sys.stderr)
+    print(f"wrote {write({'floors': rows, 'meta': machine()}, a.out)}", file=sys.stderr)
     return 0
 
 

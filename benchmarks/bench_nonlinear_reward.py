@@ -16,13 +16,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _record import machine, write  # noqa: E402
 
 
 def _per_call(fn, seconds: float) -> float:
@@ -85,10 +87,8 @@ def main(argv=None) -> dict:
             rows[B]["sim_step_us"] = 1e6 * _per_call(step, a.seconds)
     out = {"per_call": {str(B): r for B, r in rows.items()},
            "model": a.model or f"random weights, hidden {list(NonlinearFitConfig().hidden)}",
-           "meta": {"python": platform.python_version(), "numpy": np.__version__, "cpu": platform.processor(),
-                    "date": time.strftime("%Y-%m-%d")}}
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text(json.dumps(out, indent=2) + "\n")
+           "meta": machine()}
+    write(out, a.out)
     print(json.dumps(out))
     return out
 

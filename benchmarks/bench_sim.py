@@ -9,30 +9,18 @@ of every measurement and a description of the machine, to ``--out``.
 from __future__ import annotations
 
 import argparse
-import datetime
 import json
-import os
-import platform
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from _record import machine, write  # noqa: E402
 
 #: Issue 2's targets on a 2-core laptop CPU: ratio to IR-SIM at least this much.
 TARGETS = {"batched_64": 100.0, "single": 20.0}
-
-
-def _versions() -> dict:
-    from importlib import metadata
-
-    out = {"python": platform.python_version()}
-    for pkg in ("numpy", "numba", "gymnasium", "ir-sim", "shapely"):
-        try:
-            out[pkg] = metadata.version(pkg)
-        except metadata.PackageNotFoundError:
-            out[pkg] = None
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -56,23 +44,10 @@ def main(argv: list[str] | None = None) -> int:
         "targets": {k: {"ratio_at_least": v, "met": None if ratios.get(k) is None else ratios[k] >= v}
                     for k, v in TARGETS.items()},
         "details": details,
-        "meta": {
-            "world": a.world,
-            "seconds_per_measurement": a.seconds,
-            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "machine": platform.machine(),
-            "processor": platform.processor() or None,
-            "cpu_count": os.cpu_count(),
-            "platform": platform.platform(),
-            "versions": _versions(),
-        },
+        "meta": {"world": a.world, "seconds_per_measurement": a.seconds,
+                 **machine(("numpy", "numba", "gymnasium", "ir-sim", "shapely"))},
     }
-    out = Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(out.suffix + ".tmp")
-    tmp.write_text(json.dumps(record, indent=2) + "\n")
-    tmp.replace(out)
-    print(f"wrote {out}", file=sys.stderr)
+    print(f"wrote {write(record, a.out)}", file=sys.stderr)
     return 0
 
 
