@@ -167,15 +167,26 @@ def reference_episode(policy, world=None, start=START, goal=GOAL, max_steps: int
 
     sim = BatchSim(world or pillar_world(), 1, SimConfig(lidar_noise=0.0))
     sim.reset(start=[start], goal=[goal])
+
+    def decide():
+        v, w = (float(x) for x in policy.command(sim.obs[0]))
+        return min(max(v, V_MIN), V_MAX), min(max(w, W_MIN), W_MAX), False
+
+    return _sim_episode(sim, decide, max_steps)
+
+
+def _sim_episode(sim, decide, max_steps: int, tick=lambda: None) -> dict:
+    """Drive env 0 of ``sim`` with ``decide() -> (v, w, goal_reached)`` until its episode ends, then
+    ``tick()`` after each step: the robot's result keys."""
     poses, cmds, outcome = [], [], "timeout"
     for _ in range(max_steps):
-        v, w = (float(x) for x in policy.command(sim.obs[0]))
-        v, w = min(max(v, V_MIN), V_MAX), min(max(w, W_MIN), W_MAX)
+        v, w, reached = decide()
         res = sim.step(np.array([[v, w]]))
+        tick()
         poses.append(res.pose[0].tolist())
         cmds.append([v, w])
-        if res.goal[0] or res.collision[0] or res.truncated[0]:
-            outcome = "goal" if res.goal[0] else "collision" if res.collision[0] else "timeout"
+        if res.goal[0] or res.collision[0] or res.truncated[0] or reached:
+            outcome = "goal" if res.goal[0] or reached else "collision" if res.collision[0] else "timeout"
             break
     return {"outcome": outcome, "steps": len(poses), "poses": poses, "cmds": cmds}
 
@@ -201,19 +212,17 @@ def controller_episode(policy, route: str, max_steps: int = MAX_STEPS) -> dict:
         ctrl.set_goal(*HALL_GOAL, frame="map")
     sim = BatchSim(hall_world(), 1, SimConfig(lidar_noise=0.0))
     sim.reset(start=[HALL_START], goal=[HALL_GOAL])
-    poses, cmds, outcome = [], [], "timeout"
-    for _ in range(max_steps):
+
+    def decide():
         ctrl.update_scan(**scan_message_fields(sim.scan[0]))
         ctrl.update_odom(*(float(x) for x in sim.pose[0]), frame="odom")
         out = ctrl.step()
-        res = sim.step(np.array([[out.v, out.w]]))
+        return out.v, out.w, out.goal_reached
+
+    def tick():
         clock[0] += 0.1
-        poses.append(res.pose[0].tolist())
-        cmds.append([out.v, out.w])
-        if res.goal[0] or res.collision[0] or res.truncated[0] or out.goal_reached:
-            outcome = "goal" if res.goal[0] or out.goal_reached else "collision" if res.collision[0] else "timeout"
-            break
-    return {"outcome": outcome, "steps": len(poses), "poses": poses, "cmds": cmds}
+
+    return _sim_episode(sim, decide, max_steps, tick)
 
 
 def path_deviation(poses: list, ref_poses: list, start=START) -> float:

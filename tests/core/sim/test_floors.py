@@ -127,21 +127,11 @@ def test_generated_by_name_by_gymnasium_and_in_a_world_file(tmp_path):
     env.close()
 
 
-def test_expertnav_train_on_generated_floors(tmp_path):
+def test_expertnav_train_on_generated_floors(tmp_path, tiny_train):
     """`expertnav train` with env.world a world file of small floors per reset: a tiny budget runs."""
-    import json
-
-    from expertnav.cli import main
-
     world = tmp_path / "floors.yaml"
     world.write_text("generated: {per_reset: true, size: [12, 10]}\n")
-    cfg = tmp_path / "floors_cfg.yaml"
-    cfg.write_text(f"reward: {{name: r1}}\nbuffer: {{h_batch: 8, e_batch: 0, capacity: 2000}}\n"
-                   f"env: {{world: {world}, num_envs: 2}}\n"
-                   "train: {steps: 200, warmup_steps: 100, log_every: 100, checkpoint_every: 0, eval_episodes: 2, "
-                   "select_best: false}\n")
-    assert main(["train", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 0
-    done = json.loads((tmp_path / "run" / "done.json").read_text())
+    done = tiny_train(world)
     assert done["step"] == 200 and done["updates"] > 0
 
 

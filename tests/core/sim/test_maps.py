@@ -172,19 +172,9 @@ def grid_clear_ok(world, xy):
     return (world.grid.lookup(clearance_grid(world.grid), xy, 0.0) >= ROBOT_RADIUS).all()
 
 
-def test_expertnav_train_runs_on_a_map_world(arena_map, tmp_path):
+def test_expertnav_train_runs_on_a_map_world(arena_map, tiny_train):
     """`expertnav train` with env.world a map_server map file: a tiny budget trains to its end."""
-    import json
-
-    from expertnav.cli import main
-
-    cfg = tmp_path / "map.yaml"
-    cfg.write_text(f"reward: {{name: r1}}\nbuffer: {{h_batch: 8, e_batch: 0, capacity: 2000}}\n"
-                   f"env: {{world: {arena_map.source}, num_envs: 2}}\n"
-                   "train: {steps: 200, warmup_steps: 100, log_every: 100, checkpoint_every: 0, eval_episodes: 2, "
-                   "select_best: false}\n")
-    assert main(["train", "--config", str(cfg), "--out", str(tmp_path / "run")]) == 0
-    done = json.loads((tmp_path / "run" / "done.json").read_text())
+    done = tiny_train(arena_map.source)
     assert done["step"] == 200 and done["updates"] > 0
 
 

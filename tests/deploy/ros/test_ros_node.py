@@ -371,28 +371,7 @@ def test_ros1_closed_loop_matches_the_simulator(tmp_path):
     pol = load_policy(onnx)
     ref = simrobot.reference_episode(pol)
     assert ref["outcome"] == "goal", ref["outcome"]
-    env, port, logs, master = _ros_session(tmp_path, "robot")
-    node = None
-    try:
-        _wait_port(port, master)
-        node = subprocess.Popen([sys.executable, "-m", "expertnav.cli", "ros", "run", "--policy", str(onnx)],
-                                env=env, cwd=REPO, stdout=logs["node"], stderr=subprocess.STDOUT)
-        out = tmp_path / "robot.json"
-        robot = subprocess.run([sys.executable, str(REPO / "tests/deploy/simrobot.py"), "--ros", "1", "--out", str(out),
-                                "--timeout", "45"], env=env, cwd=REPO, stdout=logs["robot"], stderr=subprocess.STDOUT,
-                               timeout=75)
-        for f in logs.values():
-            f.flush()
-        text = "\n".join(f"--- {k}\n{(tmp_path / f'{k}.log').read_text()[-3000:]}" for k in ("robot", "node"))
-        assert robot.returncode == 0 and out.is_file(), text
-        assert node.poll() is None, text
-    finally:
-        if node is not None:
-            _stop(node)
-        _stop(master)
-        for f in logs.values():
-            f.close()
-    res = json.loads(out.read_text())
+    res, text = _node_and_robot(tmp_path, [str(onnx)], [str(REPO / "tests/deploy/simrobot.py"), "--ros", "1"])
     other = simrobot.other_state_decisions(pol, res)
     bad = simrobot.compare(res, ref, other)
     assert not bad, (bad, f"{other} commands decided on another state", text)
@@ -411,34 +390,40 @@ def test_ros1_route_closed_loop_drives_the_path_to_its_end(tmp_path, route):
     pol = load_policy(onnx)
     ref = simrobot.controller_episode(pol, route)
     assert ref["outcome"] == "goal", ref["outcome"]
+    res, text = _node_and_robot(tmp_path, [str(onnx), *(["--plan-on-map"] if route == "map" else [])],
+                                [str(REPO / "tests/deploy/simrobot.py"), "--ros", "1", "--route", route])
+    bad = simrobot.compare(res, ref, 0, start=simrobot.HALL_START, goal=simrobot.HALL_GOAL)
+    assert not bad, (bad, text)
+    assert max(p[1] for p in res["poses"]) > 5.0  # through the doorway, into the hall
+    assert res["reached_at_end"] and any(s.startswith("goal reached") for s in res["statuses"]), res["statuses"]
+    assert res["after"] and all(v == w == 0.0 for v, w in res["after"]) and 8 <= len(res["after"]) <= 12, res["after"]
+
+
+def _node_and_robot(tmp_path, node_args: list, robot_cmd: list) -> tuple[dict, str]:
+    """Over a fresh rosmaster: `expertnav ros run --policy *node_args` and the robot script
+    ``robot_cmd`` (a simulated robot writing its result JSON to ``--out``) until the robot is done;
+    the node must still be running then. Returns (the robot's result, the robot's and node's logs)."""
     env, port, logs, master = _ros_session(tmp_path, "robot")
     node = None
+    out = tmp_path / "robot.json"
     try:
         _wait_port(port, master)
-        node = subprocess.Popen([sys.executable, "-m", "expertnav.cli", "ros", "run", "--policy", str(onnx),
-                                 *(["--plan-on-map"] if route == "map" else [])],
+        node = subprocess.Popen([sys.executable, "-m", "expertnav.cli", "ros", "run", "--policy", *node_args],
                                 env=env, cwd=REPO, stdout=logs["node"], stderr=subprocess.STDOUT)
-        out = tmp_path / "robot.json"
-        robot = subprocess.run([sys.executable, str(REPO / "tests/deploy/simrobot.py"), "--ros", "1", "--out", str(out),
-                                "--timeout", "45", "--route", route], env=env, cwd=REPO, stdout=logs["robot"],
-                               stderr=subprocess.STDOUT, timeout=75)
+        robot = subprocess.run([sys.executable, *robot_cmd, "--out", str(out), "--timeout", "45"], env=env, cwd=REPO,
+                               stdout=logs["robot"], stderr=subprocess.STDOUT, timeout=75)
         for f in logs.values():
             f.flush()
         text = "\n".join(f"--- {k}\n{(tmp_path / f'{k}.log').read_text()[-3000:]}" for k in ("robot", "node"))
         assert robot.returncode == 0 and out.is_file(), text
-        assert node.poll() is None, text
+        assert node.poll() is None, text  # the node is still running
     finally:
         if node is not None:
             _stop(node)
         _stop(master)
         for f in logs.values():
             f.close()
-    res = json.loads(out.read_text())
-    bad = simrobot.compare(res, ref, 0, start=simrobot.HALL_START, goal=simrobot.HALL_GOAL)
-    assert not bad, (bad, text)
-    assert max(p[1] for p in res["poses"]) > 5.0  # through the doorway, into the hall
-    assert res["reached_at_end"] and any(s.startswith("goal reached") for s in res["statuses"]), res["statuses"]
-    assert res["after"] and all(v == w == 0.0 for v, w in res["after"]) and 8 <= len(res["after"]) <= 12, res["after"]
+    return json.loads(out.read_text()), text
 
 
 def _ros_ready() -> str:
@@ -524,36 +509,15 @@ def test_ros_node_drives_fake_robot_to_goal(policy_files, kind, tmp_path):
     """--policy takes an ONNX export (the runtime, no torch) or a run folder (TorchPolicy)."""
     if kind not in policy_files:
         pytest.skip("onnxruntime is not installed")
-    policy_path = policy_files[kind]
-    env, port, logs, master = _ros_session(tmp_path, "robot")
-    node = None
-    try:
-        _wait_port(port, master)
-        node = subprocess.Popen([sys.executable, "-m", "expertnav.cli", "ros", "run", "--policy", str(policy_path)],
-                                env=env, cwd=REPO, stdout=logs["node"], stderr=subprocess.STDOUT)
-        out = tmp_path / "robot.json"
-        robot = subprocess.run([sys.executable, __file__, "--fake-robot", "--out", str(out), "--timeout", "45"],
-                               env=env, cwd=REPO, stdout=logs["robot"], stderr=subprocess.STDOUT, timeout=75)
-        for f in logs.values():
-            f.flush()
-        text = "\n".join(f"--- {k}\n{(tmp_path / f'{k}.log').read_text()[-3000:]}" for k in ("robot", "node"))
-        assert robot.returncode == 0 and out.is_file(), text
-        res = json.loads(out.read_text())
-        assert node.poll() is None, text  # the node is still running
-        assert res["reached_sim"], (res, text)  # the simulator says the robot is within 0.3 m of the goal
-        assert res["reached_msg"], (res, text)  # the node said so on /expertnav/goal_reached
-        assert not res["collision"], res
-        assert res["stale_stop"], (res, text)  # inputs paused for 1 s: the node sent zero commands
-        assert res["stopped_after_goal"], res  # and zero after the goal
-        assert res["cmd_msgs"] > 30 and res["max_v"] > 0.3, res
-        assert any(s.startswith("stale") for s in res["statuses"]), res
-        assert any(s.startswith("goal reached") for s in res["statuses"]), res
-    finally:
-        if node is not None:
-            _stop(node)
-        _stop(master)
-        for f in logs.values():
-            f.close()
+    res, text = _node_and_robot(tmp_path, [str(policy_files[kind])], [__file__, "--fake-robot"])
+    assert res["reached_sim"], (res, text)  # the simulator says the robot is within 0.3 m of the goal
+    assert res["reached_msg"], (res, text)  # the node said so on /expertnav/goal_reached
+    assert not res["collision"], res
+    assert res["stale_stop"], (res, text)  # inputs paused for 1 s: the node sent zero commands
+    assert res["stopped_after_goal"], res  # and zero after the goal
+    assert res["cmd_msgs"] > 30 and res["max_v"] > 0.3, res
+    assert any(s.startswith("stale") for s in res["statuses"]), res
+    assert any(s.startswith("goal reached") for s in res["statuses"]), res
 
 
 def _fake_rospy(monkeypatch, shutdown: bool):
