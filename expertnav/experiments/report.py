@@ -261,6 +261,26 @@ def navigation_section(out: Path, nav: dict) -> list[str]:
     return md
 
 
+#: the main job's targets (docs/results.md, "`make run`"): success and collisions on the fixed pairs,
+#: minutes of training (evaluations excluded) and of the whole job
+MAIN_TARGETS = {"success": 0.90, "collision": 0.03, "train_min": 10.0, "job_min": 15.0}
+
+
+def _targets(ev: dict, done: dict, wall: float) -> list[str]:
+    """The report's lines on this run against :data:`MAIN_TARGETS` (one seed; the target is a 3-seed mean)."""
+    t = MAIN_TARGETS
+    train_min = done.get("train_wall", float("nan")) / 60
+    rows = [["success", f">= {t['success']:.0%}", f"{ev.get('success', float('nan')):.0%}",
+             ev.get("success", -1) >= t["success"]],
+            ["collision", f"<= {t['collision']:.0%}", f"{ev.get('collision', float('nan')):.0%}",
+             ev.get("collision", 2) <= t["collision"]],
+            ["training time", f"<= {t['train_min']:g} min", f"{train_min:.1f} min", train_min <= t["train_min"]],
+            ["whole job", f"<= {t['job_min']:g} min", f"{wall / 60:.1f} min", wall / 60 <= t["job_min"]]]
+    return ["Against the targets (their success and collision targets are means over 3 training seeds; "
+            "this is one):\n",
+            _table(["", "target", "this run", ""], [r[:3] + ["met" if r[3] else "**not met**"] for r in rows]), ""]
+
+
 def write_main_report(out: Path, run: Path, demos: Path, baseline: dict, wall: float,
                       nav: Optional[dict] = None) -> Path:
     """OUT/report.md of the main job: the policy's goal-reaching rate beside go-to-goal, tables, plots,
@@ -292,6 +312,7 @@ def write_main_report(out: Path, run: Path, demos: Path, baseline: dict, wall: f
                    f"{ev.get('collision', float('nan')):.0%}", f"{ev.get('timeout', float('nan')):.0%}"],
                   ["go-to-goal controller (no obstacle avoidance)", f"{baseline['success']:.0%}",
                    f"{baseline['collision']:.0%}", f"{baseline['timeout']:.0%}"]]), "",
+          *_targets(ev, done, wall),
           f"![learning curves]({lc.name})\n",
           "## Expert feature coefficients\n", _coefficients_table(demos), ""]
     if t4:

@@ -81,6 +81,20 @@ def test_main_report_has_the_experts_column_and_successes_only_rows(tmp_path):
     assert "20 fixed random start/goal pairs" in text
 
 
+def test_main_report_says_which_targets_the_run_meets(tmp_path):
+    out = tmp_path / "main"
+    run = _run(out / "ours_w_buffer", 20)
+    done = json.loads((run / "done.json").read_text())
+    done.update(train_wall=540.0, final_eval={"success": 0.92, "collision": 0.04, "timeout": 0.04})
+    (run / "done.json").write_text(json.dumps(done))
+    base = {"success": 0.4, "collision": 0.6, "timeout": 0.0, "episodes": 20}
+    text = write_main_report(out, run, _demos(out / "demos"), base, wall=16.5 * 60).read_text()
+    assert _row(text, "success")[1:] == [">= 90%", "92%", "met |"]
+    assert _row(text, "collision")[1:] == ["<= 3%", "4%", "**not met** |"]
+    assert _row(text, "training time")[1:] == ["<= 10 min", "9.0 min", "met |"]
+    assert _row(text, "whole job")[1:] == ["<= 15 min", "16.5 min", "**not met** |"]
+
+
 
 def test_the_nonlinear_method_has_no_paper_numbers(tmp_path):
     out = tmp_path / "cmp"
