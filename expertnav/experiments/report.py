@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Iterable, Optional, Sequence
+from typing import Iterable, Mapping, Optional, Sequence
 
 import numpy as np
 
 from expertnav.experiments.paper import DDPG_METHODS, METHODS, TABLE3, TABLE4, TABLE5
+from expertnav.experiments.verdicts import CLAIM_RULE, Q_RULE, MeanCI, Saturation, format_ci, lowest_claim, mean_ci
+
+COMMAND = "command.txt"  #: in a comparison's folder: the command line(s) that produced it, one a line
+OURS = ("ours_w_buffer", "ours_wo_buffer")  #: the paper's expert-feature methods
+BASELINES = ("hc_wo_obs", "hc_w_obs", "r1", "r2")  #: the paper's other methods, which its claims beat
 
 T4_ROWS = [("Mean v_delta", "v_delta_mean"), ("S.D. v_delta", "v_delta_sd"), ("Mean w_delta", "w_delta_mean"),
            ("S.D. w_delta", "w_delta_sd"), ("MAE v (m/s)", "mae_v"), ("MAE abs w (rad/s)", "mae_abs_w")]
@@ -26,25 +31,27 @@ def _load(path: Path) -> Optional[dict]:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def _pm(values: Sequence[float], digits: int = 2) -> str:
-    vals = [v for v in values if v is not None]
-    if not vals:
-        return "-"
-    if len(vals) == 1:
-        return f"{vals[0]:.{digits}f}"
-    return f"{np.mean(vals):.{digits}f} ± {np.std(vals):.{digits}f}"
+def _ci(values: Sequence[Optional[float]], digits: int = 2) -> str:
+    """'mean [lo, hi]' over the seeds' ``values`` (95% t interval), 'mean (n=1)' for one seed."""
+    return format_ci(mean_ci(values), digits)
 
 
 def _num(x: Optional[float], digits: int = 2) -> str:
     return "-" if x is None else f"{x:.{digits}f}"
 
 
-def _same_or_pm(values: Sequence[Optional[float]], digits: int = 2) -> str:
-    """One value when all are the same (the expert's row of every run of a comparison), else mean ± S.D."""
+def _rate_ci(values: Sequence[Optional[float]]) -> str:
+    """:func:`_ci` of fractions, the interval clipped to [0, 1] (a t interval of few seeds can overrun it)."""
+    m, lo, hi, n = mean_ci(values)
+    return format_ci(MeanCI(m, max(lo, 0.0), min(hi, 1.0), n))
+
+
+def _same_or_ci(values: Sequence[Optional[float]], digits: int = 2) -> str:
+    """One value when all are the same (the expert's row of every run of a comparison), else mean [CI]."""
     vals = [v for v in values if v is not None]
     if vals and np.ptp(vals) <= 1e-9 * max(1.0, float(np.max(np.abs(vals)))):
         return f"{vals[0]:.{digits}f}"
-    return _pm(vals, digits)
+    return _ci(vals, digits)
 
 
 def _with_paper(ours: str, paper: Optional[float]) -> str:
@@ -114,8 +121,102 @@ def _runs_for(out: Path, method: str, seeds: int) -> list[Path]:
     return [out / "runs" / method / f"seed_{s}" for s in range(seeds) if (out / "runs" / method / f"seed_{s}").exists()]
 
 
+def _command_block(out: Path) -> list[str]:
+    """The command line(s) of ``DIR/command.txt`` in a code block: the first started the job, any
+    later ones continued it."""
+    path = out / COMMAND
+    lines = [line for line in path.read_text().splitlines() if line.strip()] if path.exists() else []
+    if not lines:
+        return [f"Command line: not recorded (this folder has no {COMMAND}).\n"]
+    more = " (the first started it, the later ones continued it)" if len(lines) > 1 else ""
+    return [f"Produced by{more}:\n", "```", *lines, "```", ""]
+
+
+def _saturations(runs: Mapping[str, Sequence[Path]]) -> dict[str, list[Optional[Saturation]]]:
+    """Each run's Q-saturation point (:func:`~expertnav.experiments.verdicts.q_saturation`), by
+    method, in seed order; None for a run without train records."""
+    from expertnav.experiments.figures import metrics_path, read_metrics
+    from expertnav.experiments.verdicts import q_saturation
+
+    return {m: [q_saturation(read_metrics(r, "train")) if metrics_path(r).is_file() else None for r in rs]
+            for m, rs in runs.items()}
+
+
+def _per_seed(runs: Sequence[Path], values: Sequence[Optional[float]], digits: int) -> str:
+    """'0: v0, 1: v1, ...' by seed number (the run folders' seed_<s>), '-' where a seed has none."""
+    return ", ".join(f"{r.name.removeprefix('seed_')}: {'-' if v is None else f'{v:.{digits}f}'}"
+                     for r, v in zip(runs, values))
+
+
+def _q_section(runs: Mapping[str, Sequence[Path]], sat: Mapping[str, Sequence[Optional[Saturation]]],
+               labels: Mapping[str, str]) -> list[str]:
+    """The Q-saturation table: per method the step and the wall clock (s) of saturation, mean [95%
+    CI] over seeds and per seed."""
+    rows = []
+    for m, rs in runs.items():
+        steps = [x.step if x else None for x in sat[m]]
+        walls = [x.wall if x else None for x in sat[m]]
+        rows.append([labels.get(m, m), _ci(steps, 0), _per_seed(rs, steps, 0), _ci(walls, 0),
+                     _per_seed(rs, walls, 0)])
+    return ["## Q saturation (Figures 6-7)\n",
+            f"Rule: {Q_RULE}. Wall: the run's clock at that record (s, its evaluations included). Mean and 95% "
+            "CI over seeds, and each seed's value (seed: value).\n",
+            _table(["method", "saturation step (env steps)", "per seed", "saturation wall (s)", "per seed"], rows), ""]
+
+
+def _paper_lowest(table: Mapping[str, Mapping[str, float]], key: str, who: str, among: Sequence[str],
+                  absolute: bool = False) -> str:
+    """' Paper: A x, lowest other B y.' from the paper's ``table`` (``absolute``: of |value|)."""
+    vals = {m: table[m][key] for m in among if key in table.get(m, {})}
+    vals = {m: abs(v) if absolute else v for m, v in vals.items()}
+    others = {m: v for m, v in vals.items() if m != who}
+    if who not in vals or not others:
+        return ""
+    best = min(others, key=others.get)
+    return f" Paper: {METHODS[who][0]} {vals[who]:.2f}, lowest other {METHODS[best][0]} {others[best]:.2f}."
+
+
+def _claim_line(tag: str, claim: str, values: Mapping[str, Sequence[Optional[float]]], who: str,
+                among: Sequence[str], labels: Mapping[str, str], digits: int = 2, paper: str = "") -> str:
+    """One claim's line: '- (tag) claim: **verdict**. statistic.' over the methods of ``among`` that ran."""
+    v = lowest_claim({m: values[m] for m in among if m in values}, who, labels, digits)
+    return f"- **({tag})** {claim}: **{v.verdict}**. {v.text}.{paper}"
+
+
+def _claims_section(t4: Mapping[str, list], t5: Mapping[str, list],
+                    sat: Mapping[str, Sequence[Optional[Saturation]]], labels: Mapping[str, str]) -> list[str]:
+    """Verdicts on the paper's claims over those of its six TD3 methods (:data:`OURS` against
+    :data:`BASELINES`) that ran (the keys of ``sat``): (a) the lowest mean L2 (Table 5), (b) the
+    smallest action deltas (Table 4), (c) Q saturating first with the expert buffer (Figures 6-7)."""
+    paper = OURS + BASELINES
+    ran = [m for m in paper if m in sat]
+    l2 = {m: [t.get("l2_mean") for t in ts] for m, ts in t5.items()}
+    lines = []
+    for who in OURS:
+        lines.append(_claim_line("a", f"{labels[who]} drives closest to the expert, the lowest mean L2 (Table 5, m) "
+                                      "beside the baselines", l2, who, (who,) + BASELINES, labels,
+                                 paper=_paper_lowest(TABLE5, "l2_mean", who, (who,) + BASELINES)))
+    for key, name in (("v_delta_mean", "|mean v_delta| (m/s)"), ("w_delta_mean", "|mean w_delta| (rad/s)")):
+        delta = {m: [abs(t[key]) if t and t.get(key) is not None else None for t in ts] for m, ts in t4.items()}
+        for who in OURS:
+            lines.append(_claim_line("b", f"{labels[who]} has the smallest {name} (Table 4) beside the baselines",
+                                     delta, who, (who,) + BASELINES, labels, digits=3,
+                                     paper=_paper_lowest(TABLE4, key, who, (who,) + BASELINES, absolute=True)))
+    for unit, field, digits in (("env steps", "step", 0), ("wall s", "wall", 0)):
+        q = {m: [getattr(x, field) if x else None for x in xs] for m, xs in sat.items()}
+        lines.append(_claim_line("c", f"{labels[OURS[0]]}'s Q saturates first ({unit}) of the paper's methods", q,
+                                 OURS[0], paper, labels, digits))
+        lines.append(_claim_line("c", f"{labels[OURS[0]]}'s Q saturates before {labels[OURS[1]]}'s ({unit})", q,
+                                 OURS[0], OURS, labels, digits))
+    return ["## The paper's claims\n",
+            f"Over the paper's methods that ran ({', '.join(labels[m] for m in ran) or 'none'}; not the non-linear or "
+            f"DDPG variants). Rule: {CLAIM_RULE}. Q saturation as in \"Q saturation\" below. \"Paper\": its "
+            "own Tables 4-5, one run each, for comparison.\n", *lines, ""]
+
+
 def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> Path:
-    """DIR/report.md for `expertnav reproduce`: Tables 4-5 over seeds beside the paper's, figures."""
+    """DIR/report.md for `expertnav reproduce`: the command line, verdicts on the paper's claims,
+    Tables 4-5 and the Q-saturation steps over seeds (mean and 95% CI) beside the paper's, figures."""
     from expertnav.experiments.figures import plot_learning_curves, plot_q_curves
 
     out = Path(out)
@@ -134,21 +235,24 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
         figs["q_wall"] = plot_q_curves(named, out / "fig6_fig7_q_wall.png", x="wall")
         figs["q_step"] = plot_q_curves(named, out / "fig6_fig7_q_steps.png", x="step")
     steps = _stored_train((r for rs in runs.values() for r in rs), "steps", "?")
-    md = ["# expertnav: the paper's comparison\n",
-          f"{seeds} seed(s) per method, {steps} env steps each (their train.steps); mean ± S.D. over seeds. "
+    md = ["# expertnav: the paper's comparison\n", *_command_block(out),
+          f"{seeds} seed(s) per method, {steps} env steps each (their train.steps); the mean over seeds and "
+          f"its 95% confidence interval [lo, hi] (Student t over the per-seed values; \"n=1\": one seed, no "
+          f"interval). "
           f"Paper numbers from Cimurs & Merchán-Cruz "
           f"(Sensors 2022), Tables 3-5. r1 and r2 are *candidates* for the paper's refs [38], [39] "
           f"(docs/paper.md, \"Baseline rewards\")."
           + ("".join(f" {labels[m]} is not in the paper (its section 7): its paper columns are blank."
-                     for m in runs if m in labels and "nonlinear" in m)) + "\n",
-          "## Expert feature coefficients (Table 3)\n", _coefficients_table(demos), ""] + _nonlinear_section(demos)
+                     for m in runs if m in labels and "nonlinear" in m)) + "\n"]
+    claims_at = len(md)  # the verdicts go first, before the tables they are drawn from
+    md += ["## Expert feature coefficients (Table 3)\n", _coefficients_table(demos), ""] + _nonlinear_section(demos)
     # success rates
     rows = []
     for m, rs in runs.items():
         ev = [_final_eval(r) for r in rs]
         ev = [e for e in ev if e]
-        rows.append([labels.get(m, m), _pm([e["success"] for e in ev]), _pm([e["collision"] for e in ev]),
-                     _pm([e["timeout"] for e in ev]), str(len(ev))])
+        rows.append([labels.get(m, m), _rate_ci([e["success"] for e in ev]), _rate_ci([e["collision"] for e in ev]),
+                     _rate_ci([e["timeout"] for e in ev]), str(len(ev))])
     if gtg:
         rows.append(["go-to-goal controller (no avoidance)", f"{gtg['success']:.2f}", f"{gtg['collision']:.2f}",
                      f"{gtg['timeout']:.2f}", "-"])
@@ -157,6 +261,7 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
                      f"{peer['collision']:.2f}", f"{peer['timeout']:.2f}", "1"])
     pairs = _eval_pairs(r for rs in runs.values() for r in rs)
     md += [f"## Goal reaching (training_arena, {pairs} fixed start/goal pairs 1.5-6 m apart)\n",
+           "Fractions of the pairs at the final evaluation; the intervals clipped to [0, 1].\n",
            _table(["method", "success", "collision", "timeout", "seeds"], rows), ""]
     # Table 4
     t4 = {m: [_load(r / "eval" / "table4.json") for r in rs] for m, rs in runs.items()}
@@ -165,7 +270,7 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
     for name, key in T4_ROWS:
         row = [name]
         for m in runs:
-            ours = _pm([t.get(key) for t in t4[m] if t])
+            ours = _ci([t.get(key) for t in t4[m] if t])
             paper = TABLE4.get(m.replace("ddpg_", ""), {}).get(key) if not m.startswith("ddpg_") else None
             row.append(ours + (f" (paper {paper:.2f})" if paper is not None else ""))
         rows.append(row)
@@ -184,8 +289,8 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
     for name, key in T5_ROWS:
         row = [name]
         for m in t5:
-            row.append(_with_paper(_pm([t.get(key) for t in t5[m]]), TABLE5.get(m, {}).get(key)))
-        row.append(_with_paper(_same_or_pm([e.get(key) for e in expert]), TABLE5["expert"].get(key)))
+            row.append(_with_paper(_ci([t.get(key) for t in t5[m]]), TABLE5.get(m, {}).get(key)))
+        row.append(_with_paper(_same_or_ci([e.get(key) for e in expert]), TABLE5["expert"].get(key)))
         rows.append(row)
     md += ["## Table 5: trajectory level, from each expert file's start to its goal\n",
            "L2 = sum over policy positions of the distance to the nearest expert position (m). The "
@@ -194,6 +299,9 @@ def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> 
            "demonstrations themselves (v and |w| over their samples, r_ep of their transitions; the paper's "
            "expert: mean v 0.59, mean |w| 0.52).\n",
            _table(header, rows), ""]
+    sat = _saturations(runs)
+    md += _q_section(runs, sat, labels)
+    md[claims_at:claims_at] = _claims_section(t4, {m: ts for m, ts in t5.items() if m in runs}, sat, labels)
     md += ["## Figures\n"]
     if figs:
         md += ["Learning curves (success / collision / timeout on the fixed pairs, against updates and wall "

@@ -9,6 +9,7 @@ variances) with its Welch–Satterthwaite degrees of freedom, both from :mod:`sc
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Iterable, Mapping, NamedTuple, Optional, Sequence
 
 import numpy as np
@@ -100,8 +101,8 @@ def q_saturation(records: Iterable[Mapping]) -> Optional[Saturation]:
 
 
 class Verdict(NamedTuple):
-    """A claim's verdict (:data:`HOLDS`, :data:`FAILS`, :data:`OPEN` or :data:`FEW`) and the line
-    that states it with the numbers behind it."""
+    """A claim's verdict (:data:`HOLDS`, :data:`FAILS`, :data:`OPEN` or :data:`FEW`) and the
+    statistic behind it, one line: the means, the deciding comparison, its CI and p-value."""
 
     verdict: str
     text: str
@@ -129,7 +130,9 @@ def welch(a: Sequence[float], b: Sequence[float], other: str = "") -> Difference
     diff = float(a.mean() - b.mean())
     if a.var() == 0.0 and b.var() == 0.0:
         return Difference(other, float(a.mean()), float(b.mean()), diff, diff, diff, math.nan, math.nan)
-    res = stats.ttest_ind(a, b, equal_var=False)
+    with warnings.catch_warnings():  # one seedless spread (identical seeds) is exact, not a precision loss
+        warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
+        res = stats.ttest_ind(a, b, equal_var=False)
     ci = res.confidence_interval(LEVEL)
     return Difference(other, float(a.mean()), float(b.mean()), diff, float(ci.low), float(ci.high),
                       float(res.pvalue), float(res.df))
@@ -156,27 +159,27 @@ def lowest_claim(values_by_method: Mapping[str, Sequence[Optional[float]]], who:
     vals = {m: v for m, v in vals.items() if len(v)}
     label = names.get(who, who)
     if who not in vals:
-        return Verdict(OPEN, f"{OPEN}: no values for {label}")
+        return Verdict(OPEN, f"no values for {label}")
     others = [m for m in vals if m != who]
     if not others:
-        return Verdict(OPEN, f"{OPEN}: no other method to compare {label} with")
+        return Verdict(OPEN, f"no other method to compare {label} with")
     few = [m for m in [who] + others if len(vals[m]) < 2]
     if few:
-        return Verdict(FEW, f"{FEW}: {', '.join(f'{names.get(m, m)} n={len(vals[m])}' for m in few)}; means "
-                            + ", ".join(f"{names.get(m, m)} {vals[m].mean():.{digits}f}" for m in [who] + others))
+        counts = ", ".join(f"{names.get(m, m)} n={len(vals[m])}" for m in few)
+        means = ", ".join(f"{names.get(m, m)} {vals[m].mean():.{digits}f}" for m in [who] + others)
+        return Verdict(FEW, f"fewer than 2 seeds for {counts}; means {means}")
     diffs = [welch(vals[who], vals[m], m) for m in others]
-    n = f" (n = {len(vals[who])} seeds vs " + ", ".join(f"{names.get(d.other, d.other)} {len(vals[d.other])}"
-                                                          for d in diffs) + ")"
+    n = " (seeds: " + ", ".join(f"{names.get(m, m)} {len(vals[m])}" for m in [who] + others) + ")"
     lower = [d for d in diffs if d.lo > 0]  # significantly lower than who
     if lower:
         d = min(lower, key=lambda d: d.mean_b)
-        return Verdict(FAILS, f"{FAILS}: {names.get(d.other, d.other)} is significantly lower; "
+        return Verdict(FAILS, f"{names.get(d.other, d.other)} is significantly lower; "
                               + _diff_text(d, names, who, digits) + n)
     unresolved = [d for d in diffs if not (d.mean_a < d.mean_b and d.hi < 0)]
     if not unresolved:
         d = min(diffs, key=lambda d: d.mean_b)  # the closest competitor
-        return Verdict(HOLDS, f"{HOLDS}: {label} lowest, closest competitor {names.get(d.other, d.other)}; "
+        return Verdict(HOLDS, f"{label} lowest, closest competitor {names.get(d.other, d.other)}; "
                               + _diff_text(d, names, who, digits) + n)
     d = min(unresolved, key=lambda d: d.mean_b)
-    return Verdict(OPEN, f"{OPEN}: {label} vs {names.get(d.other, d.other)} not resolved; "
+    return Verdict(OPEN, f"{label} vs {names.get(d.other, d.other)} not resolved; "
                          + _diff_text(d, names, who, digits) + n)
