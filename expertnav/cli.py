@@ -209,10 +209,13 @@ def _figures(a):
 
 
 def _reproduce(a):
+    import shlex
+
     from expertnav.experiments.reproduce import reproduce
 
     reproduce(out=a.out, seeds=a.seeds, budget=a.budget, backend=a.backend, quick=a.quick,
-              ray_address=a.ray_address, ddpg=a.ddpg, peer=a.peer, workers=a.workers, recipe=a.recipe)
+              ray_address=a.ray_address, ddpg=a.ddpg, peer=a.peer, workers=a.workers, recipe=a.recipe,
+              command="expertnav " + shlex.join(a.argv))  # the arguments as given, for DIR/command.txt
 
 
 def _export(a):
@@ -532,6 +535,7 @@ def main(argv: list[str] | None = None) -> int:
     if ros_args and args.fn is not _ros2_run:
         parser.error("--ros-args is for `expertnav ros2 run`")
     args.ros_args = ros_args
+    args.argv = argv  # the command's arguments as given (sys.argv[1:] from the shell)
     try:
         args.fn(args)
     except ModuleNotFoundError as e:  # an extra is not installed: name it, no traceback

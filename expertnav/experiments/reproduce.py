@@ -2,7 +2,9 @@
 
 DIR/demos/                      scripted demonstrations + coefficients.yaml (+ nonlinear.yaml; see :func:`ensure_demos`)
 DIR/runs/<method>/seed_<s>/     one training run each (resumed if interrupted, skipped if done)
-DIR/report.md                   Tables 4-5 (mean +- S.D. over seeds) beside the paper's, figures
+DIR/command.txt                 the command line(s) that started and continued the job, one a line
+DIR/report.md                   the paper's claims' verdicts, Tables 4-5 and Q saturation (mean, 95% CI over
+                                seeds) beside the paper's, figures
 
 Re-running a job continues it, and never passes off other work as its own: a finished run whose
 config differs from the one asked for (another seed, budget or demo set) is refused, naming the
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import io
 import re
+import shlex
 import shutil
 import tarfile
 import tempfile
@@ -404,13 +407,48 @@ def _check_backend(backend: str) -> None:
                          "(or pip install 'ray>=2.9'), or use --backend local")
 
 
+def command_line(out: str | Path, seeds: int = 3, budget: Optional[int] = None, backend: str = "local",
+                 quick: bool = False, ray_address: Optional[str] = None, ddpg: bool = False,
+                 methods: Optional[list[str]] = None, workers: Optional[int] = None, peer: bool = False,
+                 recipe: str = "default") -> str:
+    """The `expertnav reproduce` line of :func:`reproduce`'s arguments (options left at their
+    defaults left out); ``methods``, which the command has no option for, follow as a comment."""
+    args = ["expertnav", "reproduce", "--out", str(out), "--seeds", str(seeds)]
+    args += ["--budget", str(budget)] if budget is not None else []
+    args += ["--backend", backend] if backend != "local" else []
+    args += ["--ray-address", ray_address] if ray_address else []
+    args += ["--workers", str(workers)] if workers is not None else []
+    args += ["--recipe", recipe] if recipe != "default" else []
+    args += [flag for flag, on in (("--ddpg", ddpg), ("--peer", peer), ("--quick", quick)) if on]
+    line = shlex.join(args)
+    return line + (f"  # methods={list(methods)} (reproduce() from Python)" if methods else "")
+
+
+def record_command(out: Path, line: str) -> Path:
+    """Add ``line`` to ``DIR/command.txt`` unless it is there: a job continued by the same command
+    keeps one line, one continued by another (more seeds, --peer) keeps both, the first first."""
+    from expertnav.experiments.report import COMMAND
+    from expertnav.method.demos.io import atomic_write_text
+
+    path = Path(out) / COMMAND
+    lines = path.read_text().splitlines() if path.exists() else []
+    if line not in lines:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(path, "".join(x + "\n" for x in lines + [line]))
+    return path
+
+
 def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, backend: str = "local",
               quick: bool = False, ray_address: Optional[str] = None, ddpg: bool = False,
               methods: Optional[list[str]] = None, workers: Optional[int] = None, peer: bool = False,
-              recipe: str = "default") -> Path:
+              recipe: str = "default", command: Optional[str] = None) -> Path:
     """Collect/fit, train every method x seed on ``recipe`` (:data:`RECIPES`: 'default' is
-    recipe.yaml, 'paper' paper.yaml), evaluate, and write DIR/report.md."""
+    recipe.yaml, 'paper' paper.yaml), evaluate, and write DIR/report.md. ``command``: the command
+    line that asked for it, for DIR/command.txt and the report (default: :func:`command_line`)."""
     from expertnav.experiments.report import write_report
+
+    command = command or command_line(out, seeds, budget, backend, quick, ray_address, ddpg, methods, workers,
+                                      peer, recipe)
 
     _check_backend(backend)
     if recipe not in RECIPES:  # before any work
@@ -432,6 +470,7 @@ def reproduce(out: str | Path, seeds: int = 3, budget: Optional[int] = None, bac
             if (run / "done.json").exists():  # before any work: a folder of other runs fails now, not hours later
                 _check_same_run(run, cfg)
             jobs.append((to_dict(cfg), run))
+    record_command(out, command)  # once the job is accepted, before any training: an interrupted job keeps it
     todo = [(c, r) for c, r in jobs if not ((r / "done.json").exists() and evaluated(r))]
     print(f"reproduce: {len(jobs)} runs ({len(jobs) - len(todo)} already finished), backend {backend}")
     if todo:

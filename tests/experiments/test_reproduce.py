@@ -195,3 +195,29 @@ def test_a_task_without_the_folders_reads_the_model_it_unpacked(tmp_path, demos,
     rp._ray_task(to_dict(cfg), str(tmp_path / "not_on_this_node" / "run"), str(tmp_path / "not_on_this_node" / "demos"),
                  rp._pack(mine))
     assert seen["exists"] and seen["model"].endswith("demos/nonlinear.yaml") and "not_on_this_node" not in seen["model"]
+
+
+def test_the_command_line_is_recorded_and_kept_when_the_job_is_continued(tmp_path, demos, monkeypatch):
+    import expertnav.experiments.reproduce as rp
+    from expertnav.cli import main
+
+    _tiny(monkeypatch)
+    trained = []
+    monkeypatch.setattr(rp, "run_one", lambda cfg, run, *a, **k: trained.append(run))  # no training here
+    monkeypatch.setattr(rp, "_baselines", lambda *a, **k: None)
+    monkeypatch.setattr("expertnav.experiments.report.write_report", lambda out, *a: Path(out) / "report.md")
+    out = tmp_path / "cmp"
+    (out / "demos").mkdir(parents=True)
+    for f in demos.iterdir():
+        (out / "demos" / f.name).write_bytes(f.read_bytes())
+    py = "expertnav reproduce --out " + str(out) + " --seeds 1 --workers 1 --quick  # methods=['hc_w_obs'] " \
+         "(reproduce() from Python)"
+    reproduce(out, seeds=1, quick=True, methods=["hc_w_obs"], workers=1)
+    reproduce(out, seeds=1, quick=True, methods=["hc_w_obs"], workers=1)  # continued by the same call
+    assert (out / "command.txt").read_text().splitlines() == [py] and len(trained) == 2
+    # from the shell: the arguments as given, after the first line
+    monkeypatch.setattr(rp, "needs_model", lambda names: False)  # every method: no non-linear fit here
+    argv = ["reproduce", "--out", str(out), "--seeds", "1", "--quick", "--workers", "1", "--recipe", "default"]
+    assert main(argv) == 0
+    assert (out / "command.txt").read_text().splitlines() == \
+        [py, f"expertnav reproduce --out {out} --seeds 1 --quick --workers 1 --recipe default"]
