@@ -435,9 +435,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also K long routes (6-30 m) by the policy with the planner, the bare policy and pure "
                         "pursuit: eval/routes.json, eval/routes.png")
     s.add_argument("--routes-world", default="expert_hall", metavar="W", help="the world of --routes")
-    s.add_argument("--suite", choices=["buildings"], default=None,
+    s.add_argument("--suite", choices=["buildings", "buildings_planned"], default=None,
                    help="also the buildings suite: held-out generated floors, success / collision / timeout by "
-                        "category (eval/buildings.json, eval/buildings.png)")
+                        "category (eval/buildings.json, eval/buildings.png); buildings_planned: the same tasks "
+                        "with the policy handed waypoints along the global plan (eval/buildings_planned.*)")
     s.add_argument("--suite-size", type=_positive_int, default=None, metavar="N",
                    help="floors of --suite (default 200)")
     s.set_defaults(fn=_evaluate)

@@ -199,9 +199,11 @@ def target_observation(obs: np.ndarray, pose: np.ndarray, target: np.ndarray) ->
 
 def drive_routes(controller: Controller, world: World | str, routes: Sequence[Route], *,
                  planner: Optional[GlobalPlanner] = None, sim_config: Optional[SimConfig] = None,
-                 rules: Optional[FollowRules] = None, seed: int = 0, record: bool = False) -> list[dict]:
+                 rules: Optional[FollowRules] = None, seed: int = 0, record: bool = False,
+                 max_steps: Optional[int] = None) -> list[dict]:
     """Drive ``routes`` with ``controller``, all in one BatchSim (env i seeded ``seed + i``: its
-    movers and lidar noise). One result per route: ``end`` ('goal', 'collision', 'timeout'),
+    movers and lidar noise), each for :func:`route_steps` of its plan (``max_steps``: that many for
+    every route instead). One result per route: ``end`` ('goal', 'collision', 'timeout'),
     ``time_s``, ``driven_length``, ``planned_length``, ``steps_limit``, ``replans``,
     ``replan_reasons``, ``replan_failures``; with ``record`` also ``poses`` (T, 3), ``paths`` (the
     plans followed, first to last) and ``layout`` (the movers as placed)."""
@@ -212,7 +214,7 @@ def drive_routes(controller: Controller, world: World | str, routes: Sequence[Ro
     k = len(routes)
     if k == 0:
         return []
-    limits = np.array([route_steps(r.length) for r in routes])
+    limits = np.array([route_steps(r.length) if max_steps is None else int(max_steps) for r in routes])
     cfg = dataclasses.replace(sim_config or SimConfig(), max_steps=int(limits.max()))
     from expertnav.core.sim import BatchSim
 

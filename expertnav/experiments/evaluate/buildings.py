@@ -10,6 +10,12 @@ the suite); a floor on which no task of that category turns up in the sampler's 
 of any category, and the category it has is the one counted. The policy drives it from the start
 pose to the goal, as every evaluation episode: deterministic, 500 steps at most.
 
+``buildings_planned`` is the same suite driven by the policy under the global plan: the routes'
+"policy+planner" controller (:mod:`expertnav.experiments.routes`: the planner's path from start to
+goal, the policy handed a waypoint along it in place of the goal, replanning when it strays), on
+the same floors, tasks, seeds and 500 steps. The two together tell what the policy does alone and
+what it does as the local planner it is on a robot.
+
 Drawing the tasks takes seconds a floor (a narrow gap is rare), so the suite's tasks are bundled,
 drawn once by this rule, in ``buildings_suite.json`` beside this module (``python -m
 expertnav.experiments.evaluate.buildings`` writes it again); a test draws a sample of them anew
@@ -37,7 +43,8 @@ from expertnav.experiments.evaluate.rollouts import rollout_fixed
 SUITE_SIZE = 200  #: floors in the suite
 GOAL_DISTANCE = (1.5, 6.0)  #: m, start to goal in a straight line
 MAX_PATH = 15.0  #: m: the longest planned path of a task (reachable well within 500 steps at 0.5 m/s)
-SUITES = ("buildings",)  #: the names `evaluate --suite` takes
+SUITES = ("buildings", "buildings_planned")  #: the names `evaluate --suite` takes
+SUITE_STEPS = 500  #: steps an episode of the suite may take
 SUITE_FILE = Path(__file__).with_name("buildings_suite.json")  #: the bundled tasks of the suite
 
 
@@ -113,34 +120,55 @@ def rates(ends: Sequence[str]) -> dict:
     return out
 
 
+def _drive_alone(policy: PolicyFn, world: World, rec: dict, sim_config) -> tuple[str, int, float, np.ndarray]:
+    """The policy given the task's goal: (end, steps, driven length m, poses (T, 2))."""
+    r = rollout_fixed(policy, world, [rec["start"]], [rec["goal"]], seeds=[rec["seed"]],
+                      sim_config=_sim_config(sim_config))
+    return END_NAMES[int(r["end"][0])], int(r["steps"][0]), float(r["path_length"][0]), r["paths"][0]
+
+
+def _drive_planned(policy: PolicyFn, world: World, rec: dict, sim_config) -> tuple[str, int, float, np.ndarray]:
+    """The policy handed waypoints along the global plan (the routes' policy+planner), as :func:`_drive_alone`."""
+    from expertnav.core.constants import DT
+    from expertnav.experiments.routes import drive_routes, plan_route, policy_controller, world_planner
+
+    w, planner = world_planner(world)
+    route = plan_route(planner, rec["start"], rec["goal"])
+    (row,) = drive_routes(policy_controller(policy), w, [route], planner=planner, sim_config=_sim_config(sim_config),
+                          seed=rec["seed"], record=True, max_steps=SUITE_STEPS)
+    return row["end"], int(round(row["time_s"] / DT)), float(row["driven_length"]), row["poses"][:, :2]
+
+
 def evaluate_buildings(policy: PolicyFn, n: int = SUITE_SIZE, sim_config=None, out_dir: Optional[Path] = None,
-                       figure: bool = True, progress: bool = False, seed0: int = EVAL_FLOOR_SEED0) -> dict:
+                       figure: bool = True, progress: bool = False, seed0: int = EVAL_FLOOR_SEED0,
+                       planned: bool = False) -> dict:
     """Run ``policy`` (obs (N, 24) -> actor-space actions (N, 2)) on the first ``n`` floors of the
-    suite. Returns (and, with ``out_dir``, writes as ``buildings.json``) the overall rates, the rates
-    by category and one record per episode; ``figure`` also draws ``buildings.png``."""
+    suite, given the goal or (``planned``) waypoints along the global plan. Returns (and, with
+    ``out_dir``, writes as ``buildings.json``, or ``buildings_planned.json``) the overall rates, the
+    rates by category and one record per episode; ``figure`` also draws the PNG of the same name."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"the buildings suite needs a whole number of floors >= 1, got {n!r}")
     from tqdm import tqdm
 
+    name = "buildings_planned" if planned else "buildings"
+    drive = _drive_planned if planned else _drive_alone
     episodes, drawn = [], []
-    for rec in tqdm(suite_records(n, seed0), desc="buildings suite", unit="floor", disable=not progress):
+    for rec in tqdm(suite_records(n, seed0), desc=f"{name} suite", unit="floor", disable=not progress):
         world = generate_building(rec["seed"])
-        r = rollout_fixed(policy, world, [rec["start"]], [rec["goal"]], seeds=[rec["seed"]],
-                          sim_config=_sim_config(sim_config))
-        end = END_NAMES[int(r["end"][0])]
-        episodes.append({**rec, "end": end, "steps": int(r["steps"][0]), "path_length": float(r["path_length"][0])})
+        end, steps, length, poses = drive(policy, world, rec, sim_config)
+        episodes.append({**rec, "end": end, "steps": steps, "path_length": length})
         if figure and len(drawn) < 10 and sum(d[0]["category"] == rec["category"] for d in drawn) < 2:
-            drawn.append((rec, world, r["paths"][0], end))
-    out = {"suite": "buildings", "floors": n, "floor_seeds": [int(seed0), int(seed0) + n - 1],
+            drawn.append((rec, world, poses, end))
+    out = {"suite": name, "floors": n, "floor_seeds": [int(seed0), int(seed0) + n - 1],
            "goal_distance": list(GOAL_DISTANCE), "max_plan_length": MAX_PATH,
            **rates([e["end"] for e in episodes]),
            "by_category": {c: rates([e["end"] for e in episodes if e["category"] == c]) for c in CATEGORIES},
            "episodes_detail": episodes}
     if out_dir is not None:
         out_dir = Path(out_dir)
-        _write_json(out, out_dir / "buildings.json")
+        _write_json(out, out_dir / f"{name}.json")
         if figure:
-            out["figure"] = str(plot_buildings(drawn, out_dir / "buildings.png"))
+            out["figure"] = str(plot_buildings(drawn, out_dir / f"{name}.png"))
     return out
 
 
@@ -188,7 +216,7 @@ def format_buildings(res: dict) -> str:
         return (f"  {name:16s}{r['episodes']:4d} episodes: success {r['success']:.0%} [{lo:.0%}, {hi:.0%}], "
                 f"collision {r['collision']:.0%}, timeout {r['timeout']:.0%}")
 
-    lines = [f"buildings suite ({res['floors']} held-out floors, seeds {res['floor_seeds'][0]}..{res['floor_seeds'][1]}):",
+    lines = [f"{res.get('suite', 'buildings')} suite ({res['floors']} held-out floors, seeds {res['floor_seeds'][0]}..{res['floor_seeds'][1]}):",
              line("all", res)]
     lines += [line(c, r) for c, r in res["by_category"].items()]
     return "\n".join(lines)

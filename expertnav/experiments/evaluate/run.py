@@ -22,7 +22,7 @@ Coefficients = Union[None, str, os.PathLike, Mapping[str, float]]
 #: what an evaluation writes: its folder holds these and nothing else (it is replaced as a whole)
 EVAL_FILES = ("table4.json", "table5.json", "scenarios.json", "generalization.json", "summary.json",
               "trajectories.npz", "fig4_trajectories.png", "fig5_scenarios.png", "routes.json", "routes.png",
-              "buildings.json", "buildings.png")
+              "buildings.json", "buildings.png", "buildings_planned.json", "buildings_planned.png")
 
 
 def _fmt(x, spec: str = ".2f") -> str:
@@ -69,10 +69,11 @@ def format_summary(summary: Mapping) -> str:
     lines.append(f"generalization in {g['world']} ({g['episodes']} pairs): success {g['success']:.0%}, "
                  f"collision {g['collision']:.0%}, timeout {g['timeout']:.0%}, "
                  f"mean path {g['mean_path_length']:.2f} m")
-    if summary.get("buildings"):
-        from expertnav.experiments.evaluate.buildings import format_buildings
+    for name in ("buildings", "buildings_planned"):
+        if summary.get(name):
+            from expertnav.experiments.evaluate.buildings import format_buildings
 
-        lines.append(format_buildings(summary["buildings"]))
+            lines.append(format_buildings(summary[name]))
     r = summary.get("routes")
     if r:
         lines.append(f"long routes in {r['world']} ({r['routes']}): " + "; ".join(
@@ -127,7 +128,8 @@ def evaluate_policy(policy: Any, demos, out_dir: str | Path, world: Optional[str
     (default 'given'). ``sim_config``: a SimConfig or its dict (the run's ``env.sim``; max_steps is
     fixed at 500). ``episodes``: generalization pairs (>= 1). ``suite``: also a suite of
     :mod:`expertnav.experiments.evaluate.buildings` ('buildings': held-out generated floors,
-    ``suite_size`` of them, default 200) into ``buildings.json`` and ``buildings.png``. ``threads``: torch threads while
+    ``suite_size`` of them, default 200; 'buildings_planned': the same under the global plan) into
+    ``NAME.json`` and ``NAME.png``. ``threads``: torch threads while
     evaluating (None: leave as is). ``extra``: more keys for the summary (evaluate_run's
     ``checkpoint``). A world that does not load, ``episodes`` < 1, no demo file that Table 5 can
     replay or a refused ``out_dir`` raise before anything is computed or written.
@@ -208,12 +210,13 @@ def _evaluate_into(fn, demos, out: Path, gen_world, episodes, coefficients, sour
     if suite[0]:
         from expertnav.experiments.evaluate.buildings import SUITE_SIZE, evaluate_buildings
 
+        name = suite[0]
         res = evaluate_buildings(fn, n=suite[1] or SUITE_SIZE, sim_config=sim_config, out_dir=out, figure=figures,
-                                 progress=True)
-        files["buildings"] = str(out / "buildings.json")
+                                 progress=True, planned=name == "buildings_planned")
+        files[name] = str(out / f"{name}.json")
         if figures:
-            files["buildings_png"] = str(out / "buildings.png")
-        summary["buildings"] = {k: v for k, v in res.items() if k not in ("episodes_detail", "figure")}
+            files[f"{name}_png"] = str(out / f"{name}.png")
+        summary[name] = {k: v for k, v in res.items() if k not in ("episodes_detail", "figure")}
     return summary
 
 

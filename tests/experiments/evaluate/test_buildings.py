@@ -74,3 +74,18 @@ def test_evaluation_counts_every_episode_once(tmp_path):
 def test_evaluation_refuses_a_bad_size():
     with pytest.raises(ValueError, match="whole number"):
         evaluate_buildings(go_to_goal, n=0)
+
+
+def test_the_planned_suite_drives_the_same_tasks_along_the_plan(tmp_path):
+    """buildings_planned: the same floors and tasks, the policy handed waypoints along the global
+    plan; a go-to-goal controller, which collides or stalls at corners given the goal alone, then
+    reaches the goals as a path tracker does."""
+    alone = evaluate_buildings(go_to_goal, n=5, figure=False)
+    planned = evaluate_buildings(go_to_goal, n=5, out_dir=tmp_path, planned=True)
+    assert planned["suite"] == "buildings_planned" and alone["suite"] == "buildings"
+    key = lambda e: (e["seed"], e["category"], tuple(e["start"]), tuple(e["goal"]))  # noqa: E731
+    assert [key(e) for e in planned["episodes_detail"]] == [key(e) for e in alone["episodes_detail"]]
+    assert planned["success"] >= 0.8 and planned["success"] > alone["success"]
+    assert all(e["steps"] <= 500 for e in planned["episodes_detail"])
+    assert (tmp_path / "buildings_planned.json").is_file() and (tmp_path / "buildings_planned.png").stat().st_size > 0
+    assert not (tmp_path / "buildings.json").exists()
