@@ -88,18 +88,20 @@ def test_evaluate_cli_bad_world_writes_nothing(setup, tmp_path, capsys):
     assert not (run / "eval").exists()
 
 
-def test_evaluate_cli_suite_buildings(setup, tmp_path, capsys):
-    """`evaluate RUN --suite buildings` adds the held-out floors, by category, to the eval folder and summary."""
+@pytest.mark.parametrize("suite", ["buildings", "buildings_planned"])
+def test_evaluate_cli_suite_buildings(setup, tmp_path, capsys, suite):
+    """`evaluate RUN --suite buildings` adds the held-out floors, by category, to the eval folder and
+    summary; `--suite buildings_planned` the same tasks under the global plan, in files of its name."""
     from expertnav.cli import main
 
     run = tmp_path / "run"
     shutil.copytree(setup["run"] / "checkpoints", run / "checkpoints")
     argv = ["evaluate", str(run), "--demos", str(setup["demos_dir"]), "--episodes", "2",
-            "--suite", "buildings", "--suite-size", "2"]
+            "--suite", suite, "--suite-size", "2"]
     assert main(argv) == 0
-    assert "buildings suite (2 held-out floors" in capsys.readouterr().out
+    assert f"{suite} suite (2 held-out floors" in capsys.readouterr().out
     s = json.loads((run / "eval" / "summary.json").read_text())
-    b = s["buildings"]
+    b = s[suite]
     assert b["episodes"] == 2 and sum(c["episodes"] for c in b["by_category"].values()) == 2
-    assert (run / "eval" / "buildings.png").is_file()
-    assert len(json.loads((run / "eval" / "buildings.json").read_text())["episodes_detail"]) == 2
+    assert (run / "eval" / f"{suite}.png").is_file()
+    assert len(json.loads((run / "eval" / f"{suite}.json").read_text())["episodes_detail"]) == 2
