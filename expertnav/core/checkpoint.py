@@ -202,11 +202,18 @@ def load_actor(path: str | os.PathLike):
     actor.eval().requires_grad_(False)
     meta = {k: v for k, v in ckpt.items() if k not in ("actor", "agent")}
     meta.setdefault("config", None)
-    if "method" not in meta:  # the first format: the coefficients at the top level
-        meta["method"] = {"coefficients": meta.pop("coefficients", None)}
+    meta["method"] = method_metadata(meta)
+    meta.pop("coefficients", None)
     meta["scale_inputs"] = bool(scale)
     meta["path"] = str(p)
     return actor, meta
+
+
+def method_metadata(ckpt: Mapping[str, Any]) -> Optional[dict]:
+    """The method's metadata of a raw checkpoint dict; the first format kept the coefficients at the top level."""
+    if "method" in ckpt:
+        return ckpt["method"]
+    return {"coefficients": ckpt.get("coefficients")}
 
 
 def _actor_config(config: Optional[Mapping], scale: bool, p: Path):

@@ -129,9 +129,9 @@ def run_reward(cfg, run: Path):
     r = cfg.reward
     if r.name != "expert" or not r.coefficients or Path(r.coefficients).is_file():
         return reward_from_config(r)
-    from expertnav.core.checkpoint import load_checkpoint
+    from expertnav.core.checkpoint import load_checkpoint, method_metadata
 
-    stored = (load_checkpoint(run / "checkpoints" / "latest.pt").get("method") or {}).get("coefficients")
+    stored = (method_metadata(load_checkpoint(run / "checkpoints" / "latest.pt")) or {}).get("coefficients")
     if not stored:
         raise FileNotFoundError(f"{run}: reward.coefficients {r.coefficients} does not exist and the run's "
                                 "checkpoints/latest.pt stores no coefficients")

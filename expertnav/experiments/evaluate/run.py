@@ -69,11 +69,9 @@ def format_summary(summary: Mapping) -> str:
     lines.append(f"generalization in {g['world']} ({g['episodes']} pairs): success {g['success']:.0%}, "
                  f"collision {g['collision']:.0%}, timeout {g['timeout']:.0%}, "
                  f"mean path {g['mean_path_length']:.2f} m")
-    for name in ("buildings", "buildings_planned"):
-        if summary.get(name):
-            from expertnav.experiments.evaluate.buildings import format_buildings
+    from expertnav.experiments.evaluate.buildings import SUITES, format_buildings
 
-            lines.append(format_buildings(summary[name]))
+    lines += [format_buildings(summary[name]) for name in SUITES if summary.get(name)]
     r = summary.get("routes")
     if r:
         lines.append(f"long routes in {r['world']} ({r['routes']}): " + "; ".join(
