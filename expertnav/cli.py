@@ -198,7 +198,7 @@ def _clean(a):
     from expertnav.experiments.cleaning import clean_command
 
     clean_command(a.run, a.world, width=a.width, out=a.out, controller=a.controller, start=a.start,
-                  progress=not a.no_progress)
+                  progress=not a.no_progress, overlap=a.overlap, edge_clearance=a.edge_clearance)
 
 
 def _figures(a):
@@ -470,6 +470,10 @@ def build_parser() -> argparse.ArgumentParser:
                                      "writes OUT/coverage.json and coverage.png")
     _policy_args(s)
     s.add_argument("--width", type=_positive_float, default=0.5, help="cleaning width across the heading, m")
+    s.add_argument("--overlap", type=float, default=0.0, help="m by which neighbouring lanes overlap")
+    s.add_argument("--edge-clearance", type=_positive_float, default=None,
+                   help="m from obstacles to the edge passes (default 0.35 for the policy, 0.4 for pure pursuit; "
+                        "the collision distance is 0.3)")
     s.add_argument("--out", required=True, metavar="DIR")
     s.add_argument("--controller", default="policy", choices=["policy", "pure-pursuit"])
     s.add_argument("--start", type=_floats, default=None, metavar="X,Y,YAW",

@@ -65,15 +65,21 @@ def test_clean_writes_coverage_json_and_its_map(setup, capsys):
     assert {"coverage", "collisions", "time_s", "path_length_m", "skipped_waypoints", "stopped"} <= set(r)
     assert 0.5 < r["coverage"] <= 1.0 and isinstance(r["collisions"], int) and r["time_s"] > 0
     assert r["controller"] == "pure pursuit" and r["width"] == 0.5 and r["waypoints"] > 0
+    assert r["rules"]["edge_clearance_m"] == 0.4 and r["rules"]["overlap_m"] == 0.0  # pure pursuit's defaults
     assert (out / "coverage.png").stat().st_size > 5000
     assert "coverage" in capsys.readouterr().out
     # the policy of a checkpoint, a wider footprint
     out2 = setup["root"] / "clean_policy"
     assert main(["clean", "--run", setup["ckpt"], "--world", setup["world"], "--width", "0.8", "--out", str(out2),
-                 "--no-progress"]) == 0
+                 "--overlap", "0.1", "--edge-clearance", "0.45", "--no-progress"]) == 0
     r2 = json.loads((out2 / "coverage.json").read_text())
     assert r2["controller"] == "policy+planner" and r2["width"] == 0.8 and r2["policy"] == setup["ckpt"]
+    assert r2["rules"]["edge_clearance_m"] == 0.45 and r2["rules"]["overlap_m"] == 0.1
     assert r2["collisions"] == len(r2["collision_points"]) and 0.0 <= r2["coverage"] <= 1.0
+    capsys.readouterr()
+    assert main(["clean", "--controller", "pure-pursuit", "--world", setup["world"], "--out", str(out),
+                 "--overlap", "0.5", "--no-progress"]) == 2  # not less than the width: one line
+    assert "overlap: expected m in [0, width = 0.5)" in capsys.readouterr().err
 
 
 def test_routes_eval_compares_the_three_controllers(setup):

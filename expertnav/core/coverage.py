@@ -24,11 +24,11 @@ inside a swept quadrilateral (``skimage.draw.polygon``).
   ends keep as far from obstacles as the goals the policy was trained on, and the edge passes
   clean the band they leave, as long as ``lane_clearance - edge_clearance <= width``),
   swept row by row: a cell ends and new ones begin where a row's free intervals split or merge;
-  each cell is covered by straight lanes along x, the cleaning width apart on rows shared by all
-  cells (plus a cell's bottom or top row where those leave more than half a width), driven back
-  and forth, consecutive lanes joined along the
-  cell's side (a straight link where the lane region holds it, else a planned path). Cells whose
-  area is under a quarter of a footprint square are left to the edge passes and their neighbours.
+  each cell is covered by straight lanes along x, the cleaning width (less an ``overlap``, 0 by
+  default) apart on rows shared by all cells (plus a cell's bottom or top row where those leave
+  more than half a width), driven back and forth, consecutive lanes joined along the cell's side
+  (a straight link where the lane region holds it, else a planned path). Cells whose area is
+  under a quarter of a footprint square are left to the edge passes and their neighbours.
 
 Cells and edge passes are visited greedily: next, the unvisited one whose nearest entry (a cell's
 four corner lanes, any point of a pass) is cheapest to reach from where the robot is (the
@@ -234,12 +234,12 @@ def boustrophedon_cells(mask: np.ndarray) -> list[list[tuple[int, int, int]]]:
     return cells
 
 
-def _cell_lanes(cell: list[tuple[int, int, int]], grid: OccupancyGrid, width: float, base: int) -> list[np.ndarray]:
+def _cell_lanes(cell: list[tuple[int, int, int]], grid: OccupancyGrid, pitch: float, base: int) -> list[np.ndarray]:
     """The lanes (2, 2) of a cell, bottom to top, each from its row's low end to its high end: on
-    the rows ``base + k * step`` (step: the width in rows, shared by every cell, so that lanes of
+    the rows ``base + k * step`` (step: ``pitch`` m in rows, shared by every cell, so that lanes of
     neighbouring cells line up), plus the cell's bottom and top rows where the nearest lane is more
     than half a step away; one lane on its middle row when none of those rows falls inside it."""
-    step = max(1, int(math.floor(width / grid.resolution + 1e-9)))
+    step = max(1, int(math.floor(pitch / grid.resolution + 1e-9)))
     r0, r1 = cell[0][0], cell[-1][0]
     rows = list(range(base + math.ceil((r0 - base) / step) * step, r1 + 1, step))
     if not rows:
@@ -277,13 +277,17 @@ def _edges(region: np.ndarray, grid: OccupancyGrid, min_length: float) -> list[n
 
 def plan_coverage(planner: GlobalPlanner, start, width: float = DEFAULT_WIDTH,
                   lane_clearance: float = DEFAULT_LANE_CLEARANCE, edge_clearance: float = DEFAULT_EDGE_CLEARANCE,
-                  edges: bool = True, spacing: Optional[float] = None) -> CoveragePlan:
+                  edges: bool = True, spacing: Optional[float] = None, overlap: float = 0.0) -> CoveragePlan:
     """The cleaning path from ``start`` over the floor reachable from it (module docstring).
-    ``spacing``: m between the waypoints of a leg's path (default the planner's)."""
+    ``spacing``: m between the waypoints of a leg's path (default the planner's); ``overlap``: m
+    by which neighbouring lanes' footprints overlap (lanes ``width - overlap`` apart), so that a
+    controller's tracking error leaves no strip between them."""
     from skimage.graph import MCP_Geometric
 
     if not (math.isfinite(width) and width > 0):
         raise ValueError(f"width: expected a positive number of m, got {width!r}")
+    if not (0.0 <= overlap < width):
+        raise ValueError(f"overlap: expected m in [0, width = {width:g}), got {overlap!r}")
     grid, res = planner.grid, planner.grid.resolution
     spacing = spacing or planner.spacing
     start_xy = np.asarray(start, dtype=np.float64).reshape(-1)[:2]
@@ -295,7 +299,7 @@ def plan_coverage(planner: GlobalPlanner, start, width: float = DEFAULT_WIDTH,
     units: list[tuple[str, list[np.ndarray]]] = []  # ('cell', lanes) or ('edge', [loop])
     for cell in cells:
         if sum(hi - lo + 1 for _, lo, hi in cell) >= min_cells:
-            units.append(("cell", _cell_lanes(cell, grid, width, base)))
+            units.append(("cell", _cell_lanes(cell, grid, width - overlap, base)))
     if edges:  # traced half a cell outside their region's cells: that region keeps half a cell more
         edge_region = centres & (planner.clearance >= max(edge_clearance, planner.radius) + res / 2.0)
         units += [("edge", [loop]) for loop in _edges(edge_region, grid, min_length=2.0 * width)]

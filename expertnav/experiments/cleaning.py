@@ -19,10 +19,17 @@ robot goes on to the next leg. A robot more than 0.5 m from the start of its nex
 skip or a recovery) is first led back to it by a plan.
 
 **Collisions** are counted, never silent. The robot backs off: the env is reset at the last
-*safe* pose at least 0.5 m of driving before the collision (safe: the lidar's minimum >= 0.4 m and
->= ``edge_clearance`` m from the map's obstacles), heading as it was there, and the leg goes on
-from there with a new plan back to it. The second collision on one leg skips it. Without a safe
-pose to go back to, the run stops, and ``stopped`` says where and why.
+*safe* pose at least 0.5 m of driving before the collision (safe: the lidar's minimum >= 0.32 m
+and >= ``edge_clearance`` m, less a cell, from the map's obstacles: an edge pass is safe), heading
+as it was there, and the leg goes on from there with a new plan that rejoins it 1 m ahead of the
+collision. A collision within 0.5 m of driving after a back-off backs off 0.5 m further than that
+one did. A second collision at the same place (within 1.5 m of progress along the leg beyond the
+last) passes that stretch by: the new plan rejoins the leg 2 m ahead of it. ``skipped_m`` adds up
+the metres of the legs so passed by (1 m or 2 m a collision) and the rest of every leg skipped:
+where a rejoin point would lie beyond the leg's end, the leg's fifth collision, or the leg running
+out of time (``skipped_waypoints``). So one doorway's jamb costs a few metres of a 100 m edge pass,
+not all of it. Without a safe pose to go back to, the run stops, and ``stopped`` says where and
+why.
 """
 
 from __future__ import annotations
@@ -36,9 +43,10 @@ from typing import Any, Optional
 import numpy as np
 
 from expertnav.core.config import SimConfig
-from expertnav.core.constants import DT, ETA_DELTA
+from expertnav.core.constants import DT, ETA_DELTA, ETA_L
 from expertnav.core.coverage import (DEFAULT_EDGE_CLEARANCE, DEFAULT_LANE_CLEARANCE, DEFAULT_WIDTH, CoverageMap,
                                      CoveragePlan, plan_coverage)
+from expertnav.core.paths import progress_in_window
 from expertnav.core.planning import GlobalPlanner, PlanningError, arc_lengths, point_at
 from expertnav.core.routing import FollowRules, RouteFollower
 from expertnav.core.worlds import World, load_world
@@ -47,9 +55,15 @@ from expertnav.experiments.routes import (Controller, load_route_policy, policy_
 
 REJOIN = 0.5  #: m from a leg's start beyond which the robot is first led back to it
 REJOIN_AHEAD = 1.0  #: m ahead of the progress made along a leg where a replan rejoins it
-SAFE_LMIN = 0.4  #: m, the lidar's minimum at a pose the robot may back off to
+#: m, the lidar's minimum at a pose the robot may back off to: the collision distance and two of the
+#: lidar noise's standard deviations (the map's clearance there, which the lidar's front half does
+#: not see whole, is checked too)
+SAFE_LMIN = ETA_L + 0.02
 BACK_OFF = 0.5  #: m of driving between the collision and the pose backed off to
-LEG_COLLISIONS = 2  #: collisions on one leg that skip it
+LEG_COLLISIONS = 2  #: collisions at one place of a leg that pass that stretch of it by
+LEG_MAX_COLLISIONS = 5  #: collisions on one leg that skip the rest of it
+SAME_PLACE = 1.5  #: m of progress along a leg beyond a collision within which the next is at the same place
+PASS_BY = 2.0  #: m ahead of the collision where the plan rejoins a leg whose stretch is passed by
 #: m, the policy's waypoint along the cleaning path: at 1.0 and 1.5 m (the routes' 1.0 m) the trained
 #: policy stood still at the lanes' ends, where the waypoint turns back behind it, and skipped 135 and
 #: 72 of expert_hall's 202 waypoints; at 2.5 m, 14 (docs/results.md)
@@ -58,6 +72,11 @@ CLEAN_POLICY_LOOKAHEAD = 2.5
 #: distance and whose lanes are 0.5 m apart: at the routes' 0.6 m it cut them (53 collisions in
 #: expert_hall, 7 at 0.3 m)
 CLEAN_PP_LOOKAHEAD = 0.3
+#: m from obstacles to the edge passes each controller is handed. Pure pursuit: at the coverage plan's
+#: 0.35 (5 cm beyond the collision distance; 96% of expert_hall's floor driven exactly) the lidar's 1 cm
+#: noise had it collide 8 times (83% covered), at 0.4 twice (88%; 89% driven exactly), at 0.45 never
+#: (84%). The policy keeps off the walls either way: at 0.35 no collision (50%), at 0.4 three (52%).
+CLEAN_EDGE_CLEARANCE = {"policy": DEFAULT_EDGE_CLEARANCE, "pure-pursuit": 0.4}
 
 
 def cleaning_controller(kind: str, policy=None) -> Controller:
@@ -91,11 +110,12 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
           sim_config: Optional[SimConfig] = None, lane_clearance: float = DEFAULT_LANE_CLEARANCE,
           edge_clearance: float = DEFAULT_EDGE_CLEARANCE, planner: Optional[GlobalPlanner] = None,
           plan: Optional[CoveragePlan] = None, seed: int = 0, progress: bool = True,
-          max_steps: Optional[int] = None) -> dict:
+          max_steps: Optional[int] = None, overlap: float = 0.0) -> dict:
     """Clean ``world`` with ``controller`` (module docstring). Returns the result: ``coverage``,
     ``collisions``, ``time_s``, ``path_length_m``, ``skipped_waypoints``, ``waypoints``,
     ``stopped`` (None, or where and why), and more; ``_poses`` (T, 3), ``_coverage`` (the
-    CoverageMap) and ``_plan`` for drawing. ``max_steps``: stop after this many steps in all."""
+    CoverageMap) and ``_plan`` for drawing. ``max_steps``: stop after this many steps in all;
+    ``overlap``: m by which neighbouring lanes overlap (:func:`~expertnav.core.coverage.plan_coverage`)."""
     from expertnav.core.sim import BatchSim
 
     t0 = time.time()
@@ -108,7 +128,7 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
         start = np.append(start, 0.0)
     if plan is None:
         plan = plan_coverage(planner, start, width=width, lane_clearance=lane_clearance,
-                             edge_clearance=edge_clearance)
+                             edge_clearance=edge_clearance, overlap=overlap)
     legs = plan.legs
     t_plan = time.time() - t0
     cover = CoverageMap(planner.grid, plan.width, plan.floor)
@@ -120,10 +140,13 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
     poses = [sim.pose[0].copy()]
     driven = [0.0]  # m driven up to each pose
     safe_at: list[int] = []  # indices into poses of safe poses
+    last_back: Optional[tuple[int, int]] = None  # the latest back-off: the pose backed off to, the jump's pose
     collisions: list[dict] = []
     skipped, replans, steps = 0, 0, 0
+    skipped_m = 0.0  # m of the legs' paths passed by after collisions, and the rest of the legs skipped
     stopped: Optional[dict] = None
     bar = _bar(len(legs), progress)
+    safe_clearance = edge_clearance - planner.grid.resolution  # the edge passes are safe, to a cell
     for li, leg in enumerate(legs):
         if stopped is not None:
             break
@@ -141,12 +164,14 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
         full = path if after is None else np.concatenate([path, after[1:]])
         tail = 0.0 if after is None else float(arc_lengths(after)[-1])
         follower = RouteFollower(planner, full[-1], rules, path=full, rejoin=REJOIN_AHEAD)
-        t_leg, hits = 0, 0
+        place = _Place(full, arc_lengths(full), end=float(arc_lengths(full)[-1]) - tail)
+        t_leg, leg_hits = 0, 0
         while True:
             pose = sim.pose[0].copy()
             if _passed(follower, pose, tail):
                 break
             if t_leg >= limit:
+                skipped_m += place.rest()
                 skipped += 1
                 break
             if max_steps is not None and steps >= max_steps:
@@ -160,15 +185,18 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
             cover.sweep(pose, new)
             poses.append(new)
             driven.append(driven[-1] + math.hypot(*(new[:2] - pose[:2])))
+            place.update(new)
             steps += 1
             t_leg += 1
             if not res.collision[0]:
                 c = float(planner.grid.lookup(planner.clearance, new[None, :2], outside=0.0)[0])
-                if res.l_min[0] >= SAFE_LMIN and c >= edge_clearance:
+                if res.l_min[0] >= SAFE_LMIN and c >= safe_clearance:
                     safe_at.append(len(poses) - 1)
                 continue
-            hits += 1
-            back = _back_off(safe_at, driven)
+            hits = place.collided()
+            # within BACK_OFF of driving after the last back-off: that pose led straight here, go further back
+            again = last_back is not None and driven[-1] - driven[last_back[1]] < BACK_OFF
+            back = _back_off(safe_at, driven, driven[last_back[0]] - BACK_OFF if again else math.inf)
             collisions.append({"x": float(new[0]), "y": float(new[1]), "leg": li, "kind": leg.kind,
                                "backed_off_to": None if back is None else poses[back][:2].tolist()})
             if back is None:
@@ -179,10 +207,17 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
             poses.append(poses[back].copy())  # a jump, not driven: the sweep restarts there
             driven.append(driven[-1])
             safe_at = [i for i in safe_at if i <= back]
-            if hits >= LEG_COLLISIONS:
+            last_back = (back, len(poses) - 1)
+            ahead = REJOIN_AHEAD if hits < LEG_COLLISIONS else PASS_BY
+            leg_hits += 1
+            if leg_hits >= LEG_MAX_COLLISIONS or place.s + ahead >= place.end - ETA_DELTA:
+                skipped_m += place.rest()
                 skipped += 1
                 break
-            follower.replan(poses[back])
+            follower.rejoin = ahead
+            if follower.replan(poses[back]):
+                skipped_m += place.pass_by(ahead)
+            follower.rejoin = REJOIN_AHEAD
         replans += follower.replans
         bar.update(1)
         bar.set_postfix(coverage=f"{cover.fraction():.0%}", collisions=len(collisions), skipped=skipped)
@@ -191,18 +226,55 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
     out: dict[str, Any] = {
         "world": world.name, "controller": controller.name, "width": plan.width,
         "coverage": cover.fraction(), "collisions": len(collisions), "time_s": round(steps * DT, 2),
-        "path_length_m": float(driven[-1]), "skipped_waypoints": skipped, "waypoints": len(legs),
+        "path_length_m": float(driven[-1]), "skipped_waypoints": skipped, "skipped_m": round(skipped_m, 2),
+        "waypoints": len(legs),
         "stopped": stopped, "planned_length_m": plan.length, "floor_m2": floor, "covered_m2": covered,
         "start": start.tolist(), "replans": replans, "collision_points": collisions,
         "legs": {k: sum(1 for leg in legs if leg.kind == k) for k in ("edge", "lane", "link", "transit")},
-        "rules": {"lane_clearance_m": lane_clearance, "edge_clearance_m": edge_clearance,
+        "rules": {"lane_clearance_m": lane_clearance, "edge_clearance_m": edge_clearance, "overlap_m": overlap,
                   "lookahead_m": controller.lookahead, "arrival_m": ETA_DELTA,
                   "leg_steps_limit": "route_steps(leg length)", "safe_lmin_m": SAFE_LMIN, "back_off_m": BACK_OFF,
-                  "leg_collisions_to_skip": LEG_COLLISIONS},
+                  "collisions_to_pass_by": LEG_COLLISIONS, "collisions_to_skip": LEG_MAX_COLLISIONS,
+                  "same_place_m": SAME_PLACE, "pass_by_m": PASS_BY},
         "plan_s": round(t_plan, 2), "wall_s": round(time.time() - t0, 2),
         "_poses": np.asarray(poses), "_coverage": cover, "_plan": plan,
     }
     return out
+
+
+@dataclasses.dataclass
+class _Place:
+    """Where the robot is along one leg's path ``path`` (K, 2) (its arc lengths ``cum``; m along
+    it, which the follower's replans do not change, up to the leg's end ``end``), and the
+    collisions at the latest place."""
+
+    path: np.ndarray
+    cum: np.ndarray
+    end: float
+    s: float = 0.0
+    hits: int = 0
+    hit_s: float = -math.inf
+
+    def update(self, pose) -> None:
+        self.s = progress_in_window(self.path, self.cum, self.s, pose).s
+
+    def collided(self) -> int:
+        """Count a collision at the progress made; the collisions at this place so far."""
+        self.hits = self.hits + 1 if self.s - self.hit_s <= SAME_PLACE else 1
+        self.hit_s = self.s
+        return self.hits
+
+    def pass_by(self, ahead: float) -> float:
+        """The plan now rejoins the leg ``ahead`` m beyond the progress: the m passed by. After a
+        stretch is passed by, the next collision is at a new place."""
+        self.s += ahead
+        if ahead >= PASS_BY:
+            self.hits, self.hit_s = 0, -math.inf
+        return ahead
+
+    def rest(self) -> float:
+        """m of the leg left."""
+        return max(0.0, self.end - self.s)
 
 
 def _ahead(legs, length: float) -> Optional[np.ndarray]:
@@ -245,14 +317,14 @@ def _where(pose, reason: str, leg: int) -> dict:
     return {"x": float(pose[0]), "y": float(pose[1]), "yaw": float(pose[2]), "reason": reason, "leg": int(leg)}
 
 
-def _back_off(safe_at: list[int], driven: list[float]) -> Optional[int]:
-    """The last safe pose at least BACK_OFF m of driving before the latest pose (else the
-    earliest safe pose there is), or None."""
+def _back_off(safe_at: list[int], driven: list[float], before: float = math.inf) -> Optional[int]:
+    """The last safe pose at least BACK_OFF m of driving before the latest pose and driven to by
+    ``before`` m (else the earliest safe pose there is), or None."""
     if not safe_at:
         return None
-    now = driven[-1]
+    limit = min(driven[-1] - BACK_OFF, before)
     for i in reversed(safe_at):
-        if now - driven[i] >= BACK_OFF:
+        if driven[i] <= limit:
             return i
     return safe_at[0]
 
@@ -300,16 +372,20 @@ def plot_coverage(world: World, result: dict, out: str | Path, title: Optional[s
 
 def clean_command(run: Optional[str | Path], world: World | str, width: float = DEFAULT_WIDTH,
                   out: str | Path = "runs/clean", controller: str = "policy", start=None, progress: bool = True,
-                  verbose: bool = True) -> dict:
+                  verbose: bool = True, overlap: float = 0.0,
+                  edge_clearance: Optional[float] = None) -> dict:
     """`expertnav clean`: clean ``world`` with the policy of ``run`` (a run folder, a ``.pt`` or
     an ``.onnx`` file; ``controller`` 'pure-pursuit' needs none), writing ``OUT/coverage.json``
-    and ``OUT/coverage.png``. Returns the public result (with ``files``)."""
+    and ``OUT/coverage.png``; ``overlap`` and ``edge_clearance`` as for :func:`clean` (None: the
+    controller's, :data:`CLEAN_EDGE_CLEARANCE`). Returns the public result (with ``files``)."""
     from expertnav.experiments.evaluate.common import _write_json
 
     w, planner = world_planner(world)
     policy, sim = load_route_policy(run) if (run is not None and controller == "policy") else (None, None)
     ctrl = cleaning_controller(controller, policy)
-    res = clean(ctrl, w, width=width, start=start, planner=planner, sim_config=sim_settings(sim), progress=progress)
+    edge = CLEAN_EDGE_CLEARANCE[controller] if edge_clearance is None else edge_clearance
+    res = clean(ctrl, w, width=width, start=start, planner=planner, sim_config=sim_settings(sim), progress=progress,
+                overlap=overlap, edge_clearance=edge)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     png = plot_coverage(w, res, out / "coverage.png")
@@ -326,6 +402,7 @@ def format_clean(r: dict) -> str:
     stop = r.get("stopped")
     return (f"cleaned {r['world']} with {r['controller']}: coverage {r['coverage']:.1%} of {r['floor_m2']:.0f} m2, "
             f"{r['collisions']} collisions, {r['time_s']:.0f} s, {r['path_length_m']:.0f} m driven "
-            f"({r['planned_length_m']:.0f} m planned), {r['skipped_waypoints']}/{r['waypoints']} waypoints skipped"
+            f"({r['planned_length_m']:.0f} m planned), {r['skipped_waypoints']}/{r['waypoints']} waypoints skipped, "
+            f"{r.get('skipped_m', 0.0):.0f} m passed by"
             + (f"; stopped at ({stop['x']:.2f}, {stop['y']:.2f}): {stop['reason']}" if stop else "")
             + (f"; {r['files']['coverage']}" if r.get("files") else ""))

@@ -38,9 +38,8 @@ def routes_and_cleaning(out: Path, run: Path, quick: bool = False) -> dict:
     cleaning of expert_hall by the policy and by pure pursuit (``OUT/clean/``,
     ``OUT/clean_pure_pursuit/``: coverage.json and coverage.png each). Returns what the report
     shows (``routes``: one result per world), with ``wall_s``."""
-    from expertnav.core.coverage import plan_coverage
-    from expertnav.experiments.cleaning import (clean, cleaning_controller, default_start, format_clean,
-                                                plot_coverage, public)
+    from expertnav.experiments.cleaning import (CLEAN_EDGE_CLEARANCE, clean, cleaning_controller, default_start,
+                                                format_clean, plot_coverage, public)
     from expertnav.experiments.evaluate.common import _torch_threads, _write_json
     from expertnav.experiments.routes import evaluate_routes, load_route_policy, sim_settings, world_planner
 
@@ -52,11 +51,11 @@ def routes_and_cleaning(out: Path, run: Path, quick: bool = False) -> dict:
                                   out_dir=out / folder) for folder, world in ROUTE_WORLDS]
         world, planner = world_planner(NAV_WORLD)
         start = default_start(world, planner)
-        plan = plan_coverage(planner, start)  # one plan for both controllers
         cleaning = {}
         for key, kind in (("clean", "policy"), ("clean_pure_pursuit", "pure-pursuit")):
-            res = clean(cleaning_controller(kind, policy), world, start=start, planner=planner, plan=plan,
-                        sim_config=sim_cfg, progress=True, max_steps=QUICK_CLEAN_STEPS if quick else None)
+            res = clean(cleaning_controller(kind, policy), world, start=start, planner=planner,
+                        edge_clearance=CLEAN_EDGE_CLEARANCE[kind], sim_config=sim_cfg, progress=True,
+                        max_steps=QUICK_CLEAN_STEPS if quick else None)
             folder = out / key
             folder.mkdir(parents=True, exist_ok=True)
             png = plot_coverage(world, res, folder / "coverage.png")

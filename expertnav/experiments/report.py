@@ -353,15 +353,16 @@ def navigation_section(out: Path, nav: dict) -> list[str]:
         stop = c.get("stopped")
         rows.append([f"**{c['controller']}**" if key == "clean" else c["controller"], f"{c['coverage']:.1%}",
                      str(c["collisions"]), f"{c['time_s']:.0f}", f"{c['path_length_m']:.0f}",
-                     f"{c['skipped_waypoints']} / {c['waypoints']}",
+                     f"{c['skipped_waypoints']} / {c['waypoints']}", f"{c.get('skipped_m', 0.0):.0f}",
                      "-" if not stop else f"({stop['x']:.1f}, {stop['y']:.1f}): {stop['reason']}"])
     first = next(iter(nav["cleaning"].values()))
     md += [f"Cleaning {first['world']} at a {first['width']:g} m width: edge passes along every wall and "
            f"obstacle and boustrophedon lanes, {first['planned_length_m']:.0f} m planned, driven leg by leg "
            f"(the policy's waypoint 2.5 m ahead, pure pursuit's 0.3 m; coverage: of the {first['floor_m2']:.0f} m² "
-           "of reachable free floor; a collision is counted and the robot backs off to its last safe pose).\n",
+           "of reachable free floor; a collision is counted and the robot backs off to its last safe pose and rejoins "
+           "the leg ahead: *passed by*, the metres of the path so left out and of the legs skipped).\n",
            _table(["controller", "coverage", "collisions", "time (s)", "driven (m)", "skipped waypoints",
-                   "stopped"], rows), ""]
+                   "passed by (m)", "stopped"], rows), ""]
     for key, c in nav["cleaning"].items():
         png = Path(c["files"]["map"])
         md.append(f"{c['controller']}: ![coverage]({png.relative_to(out)})\n")

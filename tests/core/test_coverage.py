@@ -96,6 +96,21 @@ def test_an_empty_rooms_lanes_cover_it_in_the_kinematic_ideal():
     assert len(legs_waypoints(plan.legs)) == len(plan.legs)
 
 
+def test_an_overlap_brings_the_lanes_closer_and_is_checked():
+    planner = GlobalPlanner(rasterize(_room(), RES), radius=0.3, margin=0.2, clearance_weight=1.0)
+
+    def lane_rows(plan):
+        return np.array(sorted({round(float(leg.path[0, 1]), 3) for leg in plan.legs if leg.kind == "lane"}))
+
+    plain = lane_rows(plan_coverage(planner, [1.0, 1.0, 0.0], width=0.5))
+    closer = lane_rows(plan_coverage(planner, [1.0, 1.0, 0.0], width=0.5, overlap=0.1))
+    assert np.diff(closer)[:-1] == pytest.approx(0.4) and np.diff(plain)[:-1] == pytest.approx(0.5)
+    assert len(closer) > len(plain) and closer[0] == plain[0]
+    for bad in (-0.1, 0.5):
+        with pytest.raises(ValueError, match="overlap"):
+            plan_coverage(planner, [1.0, 1.0, 0.0], width=0.5, overlap=bad)
+
+
 def test_ideal_poses_turn_on_the_spot():
     p = ideal_poses(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]]), step=0.5, turn_step=0.5)
     np.testing.assert_allclose(p[:3, :2], [[0, 0], [0.5, 0], [1, 0]])
