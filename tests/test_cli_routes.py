@@ -75,6 +75,8 @@ def test_clean_writes_coverage_json_and_its_map(setup, capsys):
     r2 = json.loads((out2 / "coverage.json").read_text())
     assert r2["controller"] == "policy+planner" and r2["width"] == 0.8 and r2["policy"] == setup["ckpt"]
     assert r2["rules"]["edge_clearance_m"] == 0.45 and r2["rules"]["overlap_m"] == 0.1
+    assert (r2["rules"]["lookahead_m"], r2["rules"]["rotate_above_deg"]) == (0.4, 60.0)  # the policy's waypoint rule
+    assert r["rules"]["rotate_above_deg"] is None  # pure pursuit's own turn is its spin_above
     assert r2["collisions"] == len(r2["collision_points"]) and 0.0 <= r2["coverage"] <= 1.0
     capsys.readouterr()
     assert main(["clean", "--controller", "pure-pursuit", "--world", setup["world"], "--out", str(out),

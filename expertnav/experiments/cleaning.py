@@ -64,10 +64,13 @@ LEG_COLLISIONS = 2  #: collisions at one place of a leg that pass that stretch o
 LEG_MAX_COLLISIONS = 5  #: collisions on one leg that skip the rest of it
 SAME_PLACE = 1.5  #: m of progress along a leg beyond a collision within which the next is at the same place
 PASS_BY = 2.0  #: m ahead of the collision where the plan rejoins a leg whose stretch is passed by
-#: m, the policy's waypoint along the cleaning path: at 1.0 and 1.5 m (the routes' 1.0 m) the trained
-#: policy stood still at the lanes' ends, where the waypoint turns back behind it, and skipped 135 and
-#: 72 of expert_hall's 202 waypoints; at 2.5 m, 14 (docs/results.md)
-CLEAN_POLICY_LOOKAHEAD = 2.5
+#: m, the policy's waypoint along the cleaning path, and (rad) how far off its heading a waypoint is
+#: turned to on the spot first. Without the turn the trained policy stood still at the lanes' ends,
+#: where a near waypoint turns back behind it (135 of expert_hall's 202 legs skipped at 1.0 m, 15 at
+#: 2.5 m, 50% covered); with it a near waypoint holds the lanes: 0.4 m and 60 degrees covered 72% with
+#: no collision (docs/results.md)
+CLEAN_POLICY_LOOKAHEAD = 0.4
+CLEAN_POLICY_ROTATE = math.radians(60.0)
 #: m, pure pursuit's lookahead on the cleaning path, whose edge passes are 5 cm beyond the collision
 #: distance and whose lanes are 0.5 m apart: at the routes' 0.6 m it cut them (53 collisions in
 #: expert_hall, 7 at 0.3 m)
@@ -80,14 +83,14 @@ CLEAN_EDGE_CLEARANCE = {"policy": DEFAULT_EDGE_CLEARANCE, "pure-pursuit": 0.4}
 
 
 def cleaning_controller(kind: str, policy=None) -> Controller:
-    """The controller that cleans: 'policy' (needs ``policy``) or 'pure-pursuit', each with its
-    cleaning lookahead."""
+    """The controller that cleans: 'policy' (needs ``policy``; a waypoint far off its heading is
+    turned to on the spot first) or 'pure-pursuit', each with its cleaning lookahead."""
     if kind == "pure-pursuit":
         return pure_pursuit_controller(lookahead=CLEAN_PP_LOOKAHEAD)
     if kind == "policy":
         if policy is None:
             raise ValueError("cleaning with the policy needs --run or --policy (or --controller pure-pursuit)")
-        return policy_controller(policy, lookahead=CLEAN_POLICY_LOOKAHEAD)
+        return policy_controller(policy, lookahead=CLEAN_POLICY_LOOKAHEAD, rotate_above=CLEAN_POLICY_ROTATE)
     raise ValueError(f"controller: expected policy or pure-pursuit, got {kind!r}")
 
 
@@ -233,6 +236,8 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
         "legs": {k: sum(1 for leg in legs if leg.kind == k) for k in ("edge", "lane", "link", "transit")},
         "rules": {"lane_clearance_m": lane_clearance, "edge_clearance_m": edge_clearance, "overlap_m": overlap,
                   "lookahead_m": controller.lookahead, "arrival_m": ETA_DELTA,
+                  "rotate_above_deg": (None if controller.rotate_above is None
+                                       else round(math.degrees(controller.rotate_above), 1)),
                   "leg_steps_limit": "route_steps(leg length)", "safe_lmin_m": SAFE_LMIN, "back_off_m": BACK_OFF,
                   "collisions_to_pass_by": LEG_COLLISIONS, "collisions_to_skip": LEG_MAX_COLLISIONS,
                   "same_place_m": SAME_PLACE, "pass_by_m": PASS_BY},

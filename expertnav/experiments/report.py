@@ -214,6 +214,17 @@ def _claims_section(t4: Mapping[str, list], t5: Mapping[str, list],
             "own Tables 4-5, one run each, for comparison.\n", *lines, ""]
 
 
+def _waypoint_rules(cleanings: Iterable[dict]) -> str:
+    """Each cleaning controller's waypoint rule, from its result's ``rules``."""
+    parts = []
+    for c in cleanings:
+        r = c.get("rules", {})
+        turn = r.get("rotate_above_deg")
+        parts.append(f"{c['controller']} {r.get('lookahead_m', float('nan')):g} m ahead"
+                     + (f", turned to on the spot when more than {turn:g} degrees off the heading" if turn else ""))
+    return "; ".join(parts)
+
+
 def write_report(out: Path, methods: Sequence[str], seeds: int, demos: Path) -> Path:
     """DIR/report.md for `expertnav reproduce`: the command line, verdicts on the paper's claims,
     Tables 4-5 and the Q-saturation steps over seeds (mean and 95% CI) beside the paper's, figures."""
@@ -358,7 +369,7 @@ def navigation_section(out: Path, nav: dict) -> list[str]:
     first = next(iter(nav["cleaning"].values()))
     md += [f"Cleaning {first['world']} at a {first['width']:g} m width: edge passes along every wall and "
            f"obstacle and boustrophedon lanes, {first['planned_length_m']:.0f} m planned, driven leg by leg "
-           f"(the policy's waypoint 2.5 m ahead, pure pursuit's 0.3 m; coverage: of the {first['floor_m2']:.0f} m² "
+           f"(waypoints: {_waypoint_rules(nav['cleaning'].values())}; coverage: of the {first['floor_m2']:.0f} m² "
            "of reachable free floor; a collision is counted and the robot backs off to its last safe pose and rejoins "
            "the leg ahead: *passed by*, the metres of the path so left out and of the legs skipped).\n",
            _table(["controller", "coverage", "collisions", "time (s)", "driven (m)", "skipped waypoints",

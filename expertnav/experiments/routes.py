@@ -40,7 +40,7 @@ from typing import Any, Callable, Optional, Sequence
 import numpy as np
 
 from expertnav.core.config import SimConfig
-from expertnav.core.constants import DT, ETA_L, action_to_command
+from expertnav.core.constants import DT, ETA_L, W_MAX, action_to_command
 from expertnav.core.obs import wrap_angle
 from expertnav.core.planning import GlobalPlanner, PlanningError, arc_lengths
 from expertnav.core.routing import FollowRules, RouteFollower
@@ -153,20 +153,29 @@ class Controller:
     command: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
     planned: bool = True
     lookahead: float = POLICY_LOOKAHEAD
+    rotate_above: Optional[float] = None
+    """rad: a target further off the heading is turned to on the spot (None: never), for the record."""
 
 
 def policy_controller(policy: PolicyFn, planned: bool = True, lookahead: float = POLICY_LOOKAHEAD,
-                      name: Optional[str] = None) -> Controller:
+                      name: Optional[str] = None, rotate_above: Optional[float] = None) -> Controller:
     """A policy (obs -> actor-space actions) as a controller: its observation's delta and theta
-    are the target's."""
+    are the target's. ``rotate_above`` (rad): a target further off the heading is turned to on the
+    spot at full rate first (Nav2's rotate-to-heading), not handed to the policy."""
 
     def command(obs, pose, target):
         a = np.asarray(policy(obs), dtype=np.float64).reshape(len(obs), 2)
         if not np.isfinite(a).all():
             raise ValueError("the policy returned non-finite actions")
-        return action_to_command(np.clip(a, -1.0, 1.0))
+        vw = action_to_command(np.clip(a, -1.0, 1.0))
+        if rotate_above is not None:
+            theta = obs[:, 21].astype(np.float64)
+            spin = np.abs(theta) > rotate_above
+            vw[spin] = np.stack([np.zeros(int(spin.sum())), np.where(theta[spin] >= 0, W_MAX, -W_MAX)], axis=1)
+        return vw
 
-    return Controller(name or ("policy+planner" if planned else "bare policy"), command, planned, lookahead)
+    return Controller(name or ("policy+planner" if planned else "bare policy"), command, planned, lookahead,
+                      rotate_above)
 
 
 def pure_pursuit_controller(speed: float = PP_SPEED, lookahead: float = PP_LOOKAHEAD) -> Controller:

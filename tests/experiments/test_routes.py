@@ -80,3 +80,14 @@ def test_sampled_routes_are_long_and_reachable():
         sample_routes(CORRIDOR, 1, planner=world_planner(CORRIDOR)[1], distance=(20.0, 30.0), max_tries=5)
     assert [c.name for c in controllers(go_to_goal)] == ["policy+planner", "bare policy", "pure pursuit"]
     assert isinstance(routes[0], Route)
+
+
+def test_rotate_above_turns_on_the_spot_to_a_target_behind_and_hands_the_rest_to_the_policy():
+    policy = lambda obs: np.tile([0.0, 0.3], (len(obs), 1))  # noqa: E731  (v 0.5 m/s, w 0.3 rad/s)
+    obs = np.zeros((3, 24), dtype=np.float32)
+    obs[:, 21] = [2.0, -2.0, 0.5]  # theta: behind on the left, behind on the right, ahead
+    pose, target = np.zeros((3, 3)), np.zeros((3, 2))
+    vw = policy_controller(policy, rotate_above=math.pi / 2).command(obs, pose, target)
+    np.testing.assert_allclose(vw, [[0.0, 1.0], [0.0, -1.0], [0.5, 0.3]])
+    plain = policy_controller(policy).command(obs, pose, target)
+    np.testing.assert_allclose(plain, [[0.5, 0.3]] * 3)
