@@ -20,8 +20,24 @@ def go_to_goal(obs: np.ndarray, k_w: float = 1.5, v_max: float = 0.8) -> np.ndar
     return np.stack([2.0 * v - 1.0, w], axis=1)
 
 
+ROTATE_ABOVE = math.pi / 3  #: rad: a goal point further off the heading is turned to on the spot first
+
+
+def rotate_to_heading(vw: np.ndarray, bearing: np.ndarray, above: float = ROTATE_ABOVE,
+                      w_max: float = 1.0) -> np.ndarray:
+    """Commands (v, w) (N, 2), with those whose goal point's ``bearing`` (N,) rad off the heading
+    exceeds ``above`` replaced by a turn on the spot toward it at ``w_max`` (Nav2's regulated pure
+    pursuit's rotate-to-heading): driving to it on a wide arc, or a policy standing still at it, is
+    what that avoids. A new array."""
+    out = np.array(vw, dtype=np.float64, copy=True)
+    spin = np.abs(bearing) > above
+    out[spin, 0] = 0.0
+    out[spin, 1] = np.where(bearing[spin] >= 0, w_max, -w_max)
+    return out
+
+
 def pure_pursuit(pose: np.ndarray, target: np.ndarray, v: float = 0.5, w_max: float = 1.0,
-                 spin_above: float = math.pi / 3) -> np.ndarray:
+                 spin_above: float = ROTATE_ABOVE) -> np.ndarray:
     """Pure pursuit path tracking (R. C. Coulter, *Implementation of the Pure Pursuit Path Tracking
     Algorithm*, CMU-RI-TR-92-01, 1992): poses (N, 3) and their goal points on the path (N, 2),
     e.g. a :class:`~expertnav.core.routing.RouteFollower`'s waypoint at a lookahead of about 1 m
@@ -42,7 +58,4 @@ def pure_pursuit(pose: np.ndarray, target: np.ndarray, v: float = 0.5, w_max: fl
     gamma = 2.0 * y / l2
     speed = np.minimum(v, w_max / np.maximum(np.abs(gamma), 1e-12))
     w = np.clip(speed * gamma, -w_max, w_max)
-    spin = np.abs(np.arctan2(y, x)) > spin_above
-    speed = np.where(spin, 0.0, speed)
-    w = np.where(spin, np.where(y >= 0, w_max, -w_max), w)
-    return np.stack([speed, w], axis=1)
+    return rotate_to_heading(np.stack([speed, w], axis=1), np.arctan2(y, x), spin_above, w_max)

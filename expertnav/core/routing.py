@@ -137,19 +137,21 @@ class RouteFollower:
         self._set_path(self.planner.plan(pose, self.goal), first=True)
         return self.path
 
-    def replan(self, pose, reason: str = "recovery") -> bool:
+    def replan(self, pose, reason: str = "recovery", rejoin: Optional[float] = None) -> bool:
         """Plan again from ``pose`` now (e.g. after backing off from a collision); whether a new
-        path was found (else the old one is kept)."""
-        ok = self._replan(np.asarray(pose, dtype=np.float64).reshape(-1), reason)
+        path was found (else the old one is kept). ``rejoin``: m ahead of the progress where this
+        plan rejoins the path (default the follower's own ``rejoin``)."""
+        ok = self._replan(np.asarray(pose, dtype=np.float64).reshape(-1), reason, rejoin)
         if ok:
             self._progress(pose)
         return ok
 
-    def _replan(self, pose, reason: str) -> bool:
+    def _replan(self, pose, reason: str, rejoin: Optional[float] = None) -> bool:
         planners = ([self._with_overlay()] if self.overlay.any() else []) + [self.planner]
         ends = [(self.goal, None)]
-        if self.rejoin is not None and self.s + self.rejoin < self.length:
-            tail = self._tail(self.s + self.rejoin)
+        rejoin = self.rejoin if rejoin is None else rejoin
+        if rejoin is not None and self.s + rejoin < self.length:
+            tail = self._tail(self.s + rejoin)
             ends.insert(0, (tail[0], tail))
         for p in planners:
             for end, tail in ends:

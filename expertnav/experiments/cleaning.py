@@ -44,6 +44,7 @@ import numpy as np
 
 from expertnav.core.config import SimConfig
 from expertnav.core.constants import DT, ETA_DELTA, ETA_L
+from expertnav.core.controllers import ROTATE_ABOVE
 from expertnav.core.coverage import (DEFAULT_EDGE_CLEARANCE, DEFAULT_LANE_CLEARANCE, DEFAULT_WIDTH, CoverageMap,
                                      CoveragePlan, plan_coverage)
 from expertnav.core.paths import progress_in_window
@@ -65,12 +66,12 @@ LEG_MAX_COLLISIONS = 5  #: collisions on one leg that skip the rest of it
 SAME_PLACE = 1.5  #: m of progress along a leg beyond a collision within which the next is at the same place
 PASS_BY = 2.0  #: m ahead of the collision where the plan rejoins a leg whose stretch is passed by
 #: m, the policy's waypoint along the cleaning path, and (rad) how far off its heading a waypoint is
-#: turned to on the spot first. Without the turn the trained policy stood still at the lanes' ends,
+#: turned to on the spot first (pure pursuit's angle too). Without the turn the trained policy stood still at the lanes' ends,
 #: where a near waypoint turns back behind it (135 of expert_hall's 202 legs skipped at 1.0 m, 15 at
 #: 2.5 m, 50% covered); with it a near waypoint holds the lanes: 0.4 m and 60 degrees covered 72% with
 #: no collision (docs/results.md)
 CLEAN_POLICY_LOOKAHEAD = 0.4
-CLEAN_POLICY_ROTATE = math.radians(60.0)
+CLEAN_POLICY_ROTATE = ROTATE_ABOVE
 #: m, pure pursuit's lookahead on the cleaning path, whose edge passes are 5 cm beyond the collision
 #: distance and whose lanes are 0.5 m apart: at the routes' 0.6 m it cut them (53 collisions in
 #: expert_hall, 7 at 0.3 m)
@@ -143,7 +144,7 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
     poses = [sim.pose[0].copy()]
     driven = [0.0]  # m driven up to each pose
     safe_at: list[int] = []  # indices into poses of safe poses
-    last_back: Optional[tuple[int, int]] = None  # the latest back-off: the pose backed off to, the jump's pose
+    last_back: Optional[tuple[float, float]] = None  # the latest back-off: m driven to the pose backed off to, and then
     collisions: list[dict] = []
     skipped, replans, steps = 0, 0, 0
     skipped_m = 0.0  # m of the legs' paths passed by after collisions, and the rest of the legs skipped
@@ -167,7 +168,8 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
         full = path if after is None else np.concatenate([path, after[1:]])
         tail = 0.0 if after is None else float(arc_lengths(after)[-1])
         follower = RouteFollower(planner, full[-1], rules, path=full, rejoin=REJOIN_AHEAD)
-        place = _Place(full, arc_lengths(full), end=float(arc_lengths(full)[-1]) - tail)
+        cum = arc_lengths(full)
+        place = _Place(full, cum, end=float(cum[-1]) - tail)
         t_leg, leg_hits = 0, 0
         while True:
             pose = sim.pose[0].copy()
@@ -198,8 +200,8 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
                 continue
             hits = place.collided()
             # within BACK_OFF of driving after the last back-off: that pose led straight here, go further back
-            again = last_back is not None and driven[-1] - driven[last_back[1]] < BACK_OFF
-            back = _back_off(safe_at, driven, driven[last_back[0]] - BACK_OFF if again else math.inf)
+            again = last_back is not None and driven[-1] - last_back[1] < BACK_OFF
+            back = _back_off(safe_at, driven, last_back[0] - BACK_OFF if again else math.inf)
             collisions.append({"x": float(new[0]), "y": float(new[1]), "leg": li, "kind": leg.kind,
                                "backed_off_to": None if back is None else poses[back][:2].tolist()})
             if back is None:
@@ -210,17 +212,15 @@ def clean(controller: Controller, world: World | str, width: float = DEFAULT_WID
             poses.append(poses[back].copy())  # a jump, not driven: the sweep restarts there
             driven.append(driven[-1])
             safe_at = [i for i in safe_at if i <= back]
-            last_back = (back, len(poses) - 1)
+            last_back = (driven[back], driven[-1])
             ahead = REJOIN_AHEAD if hits < LEG_COLLISIONS else PASS_BY
             leg_hits += 1
             if leg_hits >= LEG_MAX_COLLISIONS or place.s + ahead >= place.end - ETA_DELTA:
                 skipped_m += place.rest()
                 skipped += 1
                 break
-            follower.rejoin = ahead
-            if follower.replan(poses[back]):
+            if follower.replan(poses[back], rejoin=ahead):
                 skipped_m += place.pass_by(ahead)
-            follower.rejoin = REJOIN_AHEAD
         replans += follower.replans
         bar.update(1)
         bar.set_postfix(coverage=f"{cover.fraction():.0%}", collisions=len(collisions), skipped=skipped)

@@ -41,6 +41,7 @@ import numpy as np
 
 from expertnav.core.config import SimConfig
 from expertnav.core.constants import DT, ETA_L, W_MAX, action_to_command
+from expertnav.core.controllers import pure_pursuit, rotate_to_heading
 from expertnav.core.obs import wrap_angle
 from expertnav.core.planning import GlobalPlanner, PlanningError, arc_lengths
 from expertnav.core.routing import FollowRules, RouteFollower
@@ -161,18 +162,17 @@ def policy_controller(policy: PolicyFn, planned: bool = True, lookahead: float =
                       name: Optional[str] = None, rotate_above: Optional[float] = None) -> Controller:
     """A policy (obs -> actor-space actions) as a controller: its observation's delta and theta
     are the target's. ``rotate_above`` (rad): a target further off the heading is turned to on the
-    spot at full rate first (Nav2's rotate-to-heading), not handed to the policy."""
+    spot at full rate first (:func:`~expertnav.core.controllers.rotate_to_heading`), not handed to
+    the policy."""
 
     def command(obs, pose, target):
         a = np.asarray(policy(obs), dtype=np.float64).reshape(len(obs), 2)
         if not np.isfinite(a).all():
             raise ValueError("the policy returned non-finite actions")
         vw = action_to_command(np.clip(a, -1.0, 1.0))
-        if rotate_above is not None:
-            theta = obs[:, 21].astype(np.float64)
-            spin = np.abs(theta) > rotate_above
-            vw[spin] = np.stack([np.zeros(int(spin.sum())), np.where(theta[spin] >= 0, W_MAX, -W_MAX)], axis=1)
-        return vw
+        if rotate_above is None:
+            return vw
+        return rotate_to_heading(vw, obs[:, 21].astype(np.float64), rotate_above, W_MAX)
 
     return Controller(name or ("policy+planner" if planned else "bare policy"), command, planned, lookahead,
                       rotate_above)
@@ -180,8 +180,6 @@ def policy_controller(policy: PolicyFn, planned: bool = True, lookahead: float =
 
 def pure_pursuit_controller(speed: float = PP_SPEED, lookahead: float = PP_LOOKAHEAD) -> Controller:
     """The planner's path tracked by pure pursuit (Coulter 1992) at ``speed`` m/s."""
-    from expertnav.core.controllers import pure_pursuit
-
     return Controller("pure pursuit", lambda obs, pose, target: pure_pursuit(pose, target, v=speed),
                       True, lookahead)
 

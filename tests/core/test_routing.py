@@ -119,6 +119,15 @@ def test_a_leg_follower_rejoins_its_path_and_a_loop_is_done_only_once_driven(pla
     assert f.replans == 1 and f.done((2.0, 2.1, 0.0), 0.3)
 
 
+def test_a_replan_can_rejoin_further_ahead_than_the_followers_own_rule(planner):
+    line = resample_path(np.array([[2.0, 2.0], [8.0, 2.0]]), 0.25)
+    f = RouteFollower(planner, line[-1], FollowRules(lookahead=1.0), path=line, rejoin=1.0)
+    f.update((4.0, 2.0, 0.0))  # 2 m along
+    assert f.replan((4.0, 2.5, 0.0), rejoin=3.0)  # back to the line at x = 7, not 5
+    near = np.hypot(*(f.path - [5.0, 2.0]).T).min()
+    assert near > 0.2 and np.hypot(*(f.path - [7.0, 2.0]).T).min() < 0.2 and f.rejoin == 1.0
+
+
 def test_the_waypoint_in_sight_is_not_handed_round_a_corner():
     """An L corridor 2 m wide round a block: 1.4 m before the corner the point 4 m along the plan
     is behind the block's corner; in sight, the waypoint is pulled back to where the line to it
